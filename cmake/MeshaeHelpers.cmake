@@ -1,0 +1,32 @@
+# meshae_core_module(NAME [DEPS ...])
+# One library per core/ folder, named meshae_<NAME> with the alias meshae::<NAME>. Sources are every .cc in the
+# folder (CONFIGURE_DEPENDS re-globs on build), so adding a file needs no CMake edit.
+function(meshae_core_module name)
+  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+  if(NOT sources)  # header-only so far
+    add_library(meshae_${name} INTERFACE)
+    add_library(meshae::${name} ALIAS meshae_${name})
+    target_include_directories(meshae_${name} INTERFACE ${PROJECT_SOURCE_DIR})
+    target_link_libraries(meshae_${name} INTERFACE ${ARG_DEPS})
+    return()
+  endif()
+  add_library(meshae_${name} STATIC ${sources})
+  add_library(meshae::${name} ALIAS meshae_${name})
+  target_include_directories(meshae_${name} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_compile_options(meshae_${name} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  target_link_libraries(meshae_${name} PUBLIC ${ARG_DEPS})
+endfunction()
+
+# meshae_test_suite(NAME DIR DEPS ...): one gtest binary per tests/ folder, every *_test.cc in it.
+function(meshae_test_suite name)
+  cmake_parse_arguments(ARG "" "" "DEPS;LABELS" ${ARGN})
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
+  if(NOT sources)
+    return()
+  endif()
+  add_executable(${name} ${sources})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
+  set(labels unit ${ARG_LABELS})
+  gtest_discover_tests(${name} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60)
+endfunction()

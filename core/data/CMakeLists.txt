@@ -1,0 +1,1 @@
+meshae_core_module(data DEPS meshae::mesh Qhull::qhull_r)

@@ -1,0 +1,1 @@
+meshae_core_module(spectral DEPS meshae::mesh Spectra::Spectra SuiteSparse::CHOLMOD Threads::Threads)

@@ -1,0 +1,1 @@
+meshae_test_suite(common_test DEPS meshae::common)

@@ -1,0 +1,1 @@
+meshae_test_suite(data_test DEPS meshae::data meshae::spectral)

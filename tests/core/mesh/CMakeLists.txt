@@ -1,0 +1,1 @@
+meshae_test_suite(mesh_test DEPS meshae::mesh meshae::data)

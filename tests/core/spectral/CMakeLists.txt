@@ -1,0 +1,1 @@
+meshae_test_suite(spectral_test DEPS meshae::spectral meshae::data)
