@@ -1,0 +1,21 @@
+// meshae-lab: the offline tool for meshae's numerical core (no server involved).
+#include <CLI/CLI.hpp>
+
+#include "tools/lab/commands.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"meshae-lab: offline tools for meshae (spectra, validation, conversion, synthetic data)"};
+  app.require_subcommand(1);
+  int exit_code = 0;
+  meshae::lab::RegisterSpectrumCommand(app, exit_code);
+  meshae::lab::RegisterValidateCommand(app, exit_code);
+  meshae::lab::RegisterConvertCommand(app, exit_code);
+  meshae::lab::RegisterSynthCommand(app, exit_code);
+  meshae::lab::RegisterSurveyCommand(app, exit_code);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  return exit_code;
+}
