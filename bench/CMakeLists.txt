@@ -2,5 +2,5 @@ file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cc
 foreach(src ${bench_sources})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE meshae::spectral meshae::data benchmark::benchmark benchmark::benchmark_main)
+  target_link_libraries(${name} PRIVATE meshae::spectral meshae::data benchmark::benchmark)
 endforeach()

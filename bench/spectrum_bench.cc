@@ -56,7 +56,7 @@ void RegisterAll() {
   }
   const char* env = std::getenv("MESHAE_BENCH_MESHES");
   if (!env) return;
-  for (const std::string& path : absl::StrSplit(env, ':', absl::SkipEmpty())) {
+  for (const std::string& path : std::vector<std::string>(absl::StrSplit(env, ':', absl::SkipEmpty()))) {
     for (int threads : {1, 2}) {
       benchmark::RegisterBenchmark(("Spectrum/" + path + "/threads:" + std::to_string(threads)).c_str(),
                                    [path, threads](benchmark::State& s) {

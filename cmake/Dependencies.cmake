@@ -46,3 +46,11 @@ endif()
 if(MESHAE_BUILD_BENCHMARKS)
   find_package(benchmark CONFIG REQUIRED)
 endif()
+
+# BLAS / LAPACK (OpenBLAS at run time via Debian's alternatives) for the block eigensolver's GEMM, QR and small
+# symmetric eigenproblems (core/spectral/eigensolver_block.cc, eigensolver_gemm.cc).
+find_library(BLAS_LIBRARY blas REQUIRED)
+find_library(LAPACK_LIBRARY lapack REQUIRED)
+add_library(meshae_lapack INTERFACE)
+target_link_libraries(meshae_lapack INTERFACE ${LAPACK_LIBRARY} ${BLAS_LIBRARY})
+add_library(meshae::lapack ALIAS meshae_lapack)

@@ -6,6 +6,8 @@
 #include <numeric>
 #include <unordered_map>
 
+#include <Eigen/Geometry>
+
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 
@@ -290,9 +292,10 @@ absl::Status ValidateMesh(const TriMesh& mesh, const ValidationPolicy& policy, M
       default: return false;
     }
   };
+  constexpr int kMaxShown = 5;  // issues named in the message; the total is given when there are more
   std::string message;
   bool resource = false;
-  int listed = 0;
+  int shown = 0;
   int64_t refused_total = 0;
   for (int k = 0; k < kNumMeshIssueKinds; ++k) {
     const auto kind = static_cast<MeshIssueKind>(k);
@@ -301,10 +304,12 @@ absl::Status ValidateMesh(const TriMesh& mesh, const ValidationPolicy& policy, M
   for (const MeshIssue& issue : report.issues) {
     if (!refused(issue.kind)) continue;
     if (issue.kind == MeshIssueKind::kTooManyVertices || issue.kind == MeshIssueKind::kTooManyFaces) resource = true;
-    if (listed < 5) absl::StrAppend(&message, listed ? "; " : "", MeshIssueKindName(issue.kind), ": ", issue.detail);
-    ++listed;
+    if (shown < kMaxShown) {
+      absl::StrAppend(&message, shown ? "; " : "", MeshIssueKindName(issue.kind), ": ", issue.detail);
+      ++shown;
+    }
   }
-  if (refused_total > listed && listed > 0) absl::StrAppend(&message, " (", refused_total, " problems in all)");
+  if (refused_total > shown && shown > 0) absl::StrAppend(&message, " (", refused_total, " problems in all)");
   if (message.empty() && !policy.allow_multiple_components && report.num_components > 1) {
     message = absl::StrFormat("mesh has %d connected components, one is required", report.num_components);
   }

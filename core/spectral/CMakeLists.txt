@@ -1,1 +1,1 @@
-meshae_core_module(spectral DEPS meshae::mesh Spectra::Spectra SuiteSparse::CHOLMOD Threads::Threads)
+meshae_core_module(spectral DEPS meshae::mesh Spectra::Spectra SuiteSparse::CHOLMOD meshae::lapack Threads::Threads)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <exception>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <thread>
@@ -16,6 +17,8 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/common/timer.h"
+#include "core/spectral/eigensolver_block.h"
+#include "core/spectral/eigensolver_ldlt.h"
 
 namespace meshae {
 namespace {
@@ -318,6 +321,107 @@ absl::StatusOr<EigenBasis> SolveSliced(const LaplacianAndMass& lm, const Eigenso
   return basis;
 }
 
+// Block size, basis size and restart size of the block method: measured on FAUST (5k vertices) and the elephant
+// (15k) for k = 128, see eigensolver.h.
+struct BlockShape {
+  int block, basis, keep;
+};
+
+BlockShape ChooseBlockShape(const EigensolverOptions& options, Eigen::Index n, int nev) {
+  BlockShape shape;
+  shape.block = options.block_size > 0 ? options.block_size : 4;
+  shape.keep = nev + std::max(shape.block, nev / 4);
+  shape.basis = options.krylov_dimension > 0 ? options.krylov_dimension : shape.keep + std::max(2 * shape.block, nev);
+  shape.basis = std::max(shape.basis, shape.keep + shape.block);
+  // The basis and the next block must fit in n with room to spare; shrink everything for small meshes.
+  const int limit = static_cast<int>(std::min<Eigen::Index>(n / 2, std::numeric_limits<int>::max()));
+  if (shape.basis + shape.block > limit) {
+    shape.basis = std::max(limit - shape.block, shape.keep + shape.block);
+  }
+  return shape;
+}
+
+// Eigenvalues below tau of L phi = lambda M phi, by the inertia of L - tau M (Sylvester); -1 if tau hits a pivot.
+int64_t CountBelow(const LaplacianAndMass& lm, double tau, SparseLdlt& ldlt) {
+  SparseMatrixD K = lm.L;
+  for (Eigen::Index i = 0; i < K.rows(); ++i) K.coeffRef(i, i) -= tau * lm.M(i);
+  return ldlt.Factor(K) ? ldlt.negative_pivots() : -1;
+}
+
+// One shift, block Lanczos (eigensolver_block.h) on (A - sigma I)^-1 with our LDL^T solves, then an inertia count
+// that proves no eigenvalue below the k-th was missed.
+absl::StatusOr<EigenBasis> SolveBlock(const LaplacianAndMass& lm, const EigensolverOptions& options, double shift) {
+  const Eigen::Index n = lm.M.size();
+  const int k = options.k;
+  const int threads = std::max(1, options.threads);
+  ScopedBlasThreads blas_threads(threads);
+  Stopwatch watch;
+  SparseMatrixD K = lm.L;
+  for (Eigen::Index i = 0; i < n; ++i) K.coeffRef(i, i) -= shift * lm.M(i);
+  SparseLdlt ldlt;
+  if (!ldlt.Factor(K) || ldlt.negative_pivots() != 0) {
+    return absl::InternalError(absl::StrFormat("L - sigma M with sigma = %g is not positive definite", shift));
+  }
+  const double factor_seconds = watch.Lap();
+
+  const Eigen::VectorXd sqrt_mass = lm.M.cwiseSqrt();
+  auto apply = [&](Eigen::Ref<Eigen::MatrixXd> X) {
+    X = sqrt_mass.asDiagonal() * X;
+    ldlt.Solve(X, threads);
+    X = sqrt_mass.asDiagonal() * X;
+  };
+  BlockLanczosOptions bo;
+  bo.nev = k + 1;  // one more than asked: the gap above the k-th eigenvalue places the inertia count
+  const BlockShape shape = ChooseBlockShape(options, n, bo.nev);
+  bo.block_size = shape.block;
+  bo.basis_size = shape.basis;
+  bo.keep = shape.keep;
+  bo.tolerance = options.tolerance;
+  bo.max_restarts = options.max_restarts;
+  bo.threads = threads;
+  absl::StatusOr<BlockLanczosResult> run = BlockLanczos(n, apply, bo);
+  if (!run.ok()) return run.status();
+  const double lanczos_seconds = watch.Lap();
+
+  // lambda = sigma + 1 / theta, ascending. Place tau in the widest gap between converged eigenvalues at or above
+  // the k-th: the inertia at tau must equal the number of converged eigenvalues below it.
+  const int converged = run->converged;
+  Eigen::VectorXd lambda(converged);
+  for (int i = 0; i < converged; ++i) lambda(i) = shift + 1.0 / run->theta(i);
+  int gap_at = k - 1;
+  double widest = -1;
+  for (int i = k - 1; i + 1 < converged; ++i) {
+    const double gap = (lambda(i + 1) - lambda(i)) / std::max(std::abs(lambda(i + 1)), 1e-300);
+    if (gap > widest) {
+      widest = gap;
+      gap_at = i;
+    }
+  }
+  if (!(widest > 1e-9)) {
+    return absl::InternalError(absl::StrFormat("no gap above the %d-th eigenvalue to verify the count at", k));
+  }
+  const double tau = 0.5 * (lambda(gap_at) + lambda(gap_at + 1));
+  const int64_t below = CountBelow(lm, tau, ldlt);
+  if (below != gap_at + 1) {
+    return absl::InternalError(absl::StrFormat(
+        "inertia count: %d eigenvalues below %g, block Lanczos found %d (missed eigenpairs)", below, tau, gap_at + 1));
+  }
+
+  EigenBasis basis;
+  basis.values = lambda.head(k);
+  basis.vectors = sqrt_mass.cwiseInverse().asDiagonal() * run->vectors.leftCols(k);
+  basis.shift = shift;
+  basis.attempts = 1;
+  basis.operator_applications = run->applications;
+  basis.factorization_seconds = factor_seconds;
+  basis.lanczos_seconds = lanczos_seconds;
+  basis.verification_seconds = watch.Lap();
+  basis.count_verified = true;
+  basis.block_lanczos = true;
+  Finish(basis);
+  return basis;
+}
+
 }  // namespace
 
 absl::StatusOr<EigenBasis> SolveGeneralizedEigenproblem(const LaplacianAndMass& lm, const EigensolverOptions& options) {
@@ -346,6 +450,10 @@ absl::StatusOr<EigenBasis> SolveGeneralizedEigenproblem(const LaplacianAndMass& 
     absl::StatusOr<EigenBasis> sliced = SolveSliced(lm, options, shift);
     if (sliced.ok()) return sliced;
     slicing_error = std::string(sliced.status().message());  // fall back to one shift, below
+  } else if (options.block_lanczos) {
+    absl::StatusOr<EigenBasis> block = SolveBlock(lm, options, shift);
+    if (block.ok()) return block;
+    slicing_error = absl::StrCat("block Lanczos: ", block.status().message());  // fall back to Spectra, below
   }
   int ncv = options.krylov_dimension > 0 ? options.krylov_dimension : std::max(2 * k + 1, k + 32);
 
@@ -403,7 +511,7 @@ absl::StatusOr<EigenBasis> SolveGeneralizedEigenproblem(const LaplacianAndMass& 
   }
   return absl::InternalError(absl::StrFormat(
       "eigensolve of a %d-vertex mesh for k = %d failed after %d attempts; last: %s%s", n, k, 1 + options.max_retries,
-      last_error, slicing_error.empty() ? "" : absl::StrCat(" (spectrum slicing failed first: ", slicing_error, ")")));
+      last_error, slicing_error.empty() ? "" : absl::StrCat(" (the fast path failed first: ", slicing_error, ")")));
 }
 
 double OrthonormalityError(const Eigen::MatrixXd& phi, const Eigen::VectorXd& mass) {

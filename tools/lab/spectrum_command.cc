@@ -26,6 +26,7 @@ struct SpectrumOptions {
   bool descriptors = false;
   int threads = 2;
   int slice_size = EigensolverOptions{}.slice_size;
+  std::string method = "block";  // block | spectra | sliced
 };
 
 int RunSpectrum(const SpectrumOptions& options) {
@@ -41,6 +42,9 @@ int RunSpectrum(const SpectrumOptions& options) {
   op_options.k_eig = options.k;
   op_options.eigensolver.threads = options.threads;
   op_options.eigensolver.slice_size = options.slice_size;
+  op_options.eigensolver.block_lanczos = options.method == "block";
+  if (options.method == "sliced" && options.slice_size == 0) op_options.eigensolver.slice_size = 32;
+  if (options.method != "sliced") op_options.eigensolver.slice_size = 0;
   MeshOperatorTimings timings;
   absl::StatusOr<MeshOperators> ops = ComputeMeshOperators(*mesh, op_options, &timings);
   if (!ops.ok()) return Fail(ops.status(), options.mesh_path);
@@ -105,7 +109,9 @@ void RegisterSpectrumCommand(CLI::App& app, int& exit_code) {
   cmd->add_flag("!--no-normalize", options->normalize, "skip the area normalisation (not recommended)");
   cmd->add_flag("--descriptors", options->descriptors, "also compute HKS and WKS descriptors");
   cmd->add_option("--threads", options->threads, "eigensolver threads")->check(CLI::Range(1, 256));
-  cmd->add_option("--slice-size", options->slice_size, "eigenpairs per spectrum slice (0: one shift)")
+  cmd->add_option("--method", options->method, "eigensolver: block (block Lanczos), spectra, sliced")
+      ->check(CLI::IsMember({"block", "spectra", "sliced"}));
+  cmd->add_option("--slice-size", options->slice_size, "eigenpairs per slice for --method sliced (default 32)")
       ->check(CLI::Range(0, 4096));
   cmd->callback([options, &exit_code] { exit_code = RunSpectrum(*options); });
 }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdlib>
 
+#include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
 #include "core/mesh/primitives.h"
@@ -10,7 +11,14 @@
 namespace meshae {
 namespace {
 
-class UnitSphereSpectrumTest : public ::testing::TestWithParam<SparseFactorization> {};
+struct SolverVariant {
+  const char* name;
+  bool block_lanczos;
+  int slice_size;
+  SparseFactorization factorization;
+};
+
+class UnitSphereSpectrumTest : public ::testing::TestWithParam<SolverVariant> {};
 
 // The Laplace-Beltrami spectrum of the unit sphere: l (l + 1) with multiplicity 2l + 1.
 TEST_P(UnitSphereSpectrumTest, First36EigenvaluesMatchAnalyticWithin1Percent) {
@@ -19,7 +27,9 @@ TEST_P(UnitSphereSpectrumTest, First36EigenvaluesMatchAnalyticWithin1Percent) {
   const LaplacianAndMass lm = CotanLaplacian(sphere.V, sphere.F);
   EigensolverOptions options;
   options.k = 40;
-  options.factorization = GetParam();
+  options.block_lanczos = GetParam().block_lanczos;
+  options.slice_size = GetParam().slice_size;
+  options.factorization = GetParam().factorization;
   absl::StatusOr<EigenBasis> basis = SolveGeneralizedEigenproblem(lm, options);
   ASSERT_TRUE(basis.ok()) << basis.status();
   EXPECT_NEAR(basis->values(0), 0.0, 1e-8);
@@ -35,9 +45,14 @@ TEST_P(UnitSphereSpectrumTest, First36EigenvaluesMatchAnalyticWithin1Percent) {
   EXPECT_LT(OrthonormalityError(basis->vectors, lm.M), 1e-8);
 }
 
-INSTANTIATE_TEST_SUITE_P(Factorizations, UnitSphereSpectrumTest,
-                         ::testing::Values(SparseFactorization::kCholmodSupernodal,
-                                           SparseFactorization::kEigenSimplicialLdlt));
+// The sphere's exactly repeated eigenvalues are the hard case for Lanczos methods: every method must find them.
+INSTANTIATE_TEST_SUITE_P(
+    Methods, UnitSphereSpectrumTest,
+    ::testing::Values(SolverVariant{"BlockLanczos", true, 0, SparseFactorization::kEigenSimplicialLdlt},
+                      SolverVariant{"SpectraCholmod", false, 0, SparseFactorization::kCholmodSupernodal},
+                      SolverVariant{"SpectraEigenLdlt", false, 0, SparseFactorization::kEigenSimplicialLdlt},
+                      SolverVariant{"Sliced", false, 16, SparseFactorization::kEigenSimplicialLdlt}),
+    [](const ::testing::TestParamInfo<SolverVariant>& info) { return std::string(info.param.name); });
 
 TEST(EigensolverTest, ResidualsAreSmall) {
   const TriMesh sphere = MakeIcosphere(4);
@@ -153,6 +168,93 @@ TEST(EigensolverTest, SpectrumSlicingAgreesWithSingleShift) {
   // Same eigenvectors up to sign: |phi_a^T M phi_b| = 1 for each (eigenvalues are simple after the jitter).
   const Eigen::MatrixXd overlap = a->vectors.transpose() * lm.M.asDiagonal() * b->vectors;
   for (int c = 0; c < 100; ++c) EXPECT_NEAR(std::abs(overlap(c, c)), 1.0, 1e-6) << c;
+}
+
+}  // namespace
+}  // namespace meshae
+
+#include "core/spectral/eigensolver_gemm.h"
+#include "core/spectral/eigensolver_ldlt.h"
+
+namespace meshae {
+namespace {
+
+TEST(EigensolverTest, BlockLanczosAgreesWithSpectra) {
+  TriMesh sphere = MakeIcosphere(4);  // 2562 vertices
+  std::srand(13);
+  for (int64_t v = 0; v < sphere.num_vertices(); ++v) sphere.V.row(v) *= 1.0 + 0.03 * (std::rand() / double(RAND_MAX) - 0.5);
+  const LaplacianAndMass lm = CotanLaplacian(sphere.V, sphere.F);
+  EigensolverOptions block, spectra;
+  block.k = spectra.k = 100;
+  spectra.block_lanczos = false;
+  absl::StatusOr<EigenBasis> a = SolveGeneralizedEigenproblem(lm, block);
+  absl::StatusOr<EigenBasis> b = SolveGeneralizedEigenproblem(lm, spectra);
+  ASSERT_TRUE(a.ok()) << a.status();
+  ASSERT_TRUE(b.ok()) << b.status();
+  EXPECT_TRUE(a->block_lanczos);
+  EXPECT_TRUE(a->count_verified);
+  EXPECT_FALSE(b->block_lanczos);
+  EXPECT_LT((a->values - b->values).cwiseAbs().maxCoeff(), 1e-8 * b->values.maxCoeff());
+  EXPECT_LT(OrthonormalityError(a->vectors, lm.M), 1e-8);
+  const Eigen::MatrixXd overlap = a->vectors.transpose() * lm.M.asDiagonal() * b->vectors;
+  for (int c = 0; c < 100; ++c) EXPECT_NEAR(std::abs(overlap(c, c)), 1.0, 1e-6) << c;
+  // Without the AVX-512 kernels (plain dgemm) the same pairs come out.
+  GemmForceBlas(true);
+  absl::StatusOr<EigenBasis> c = SolveGeneralizedEigenproblem(lm, block);
+  GemmForceBlas(false);
+  ASSERT_TRUE(c.ok()) << c.status();
+  EXPECT_LT((c->values - b->values).cwiseAbs().maxCoeff(), 1e-8 * b->values.maxCoeff());
+}
+
+TEST(EigensolverTest, GemmKernelsMatchEigen) {
+  std::srand(3);
+  for (int n : {1, 7, 1003}) {
+    for (int p : {1, 5, 37}) {
+      for (int b : {1, 4, 13}) {
+        const Eigen::MatrixXd A = Eigen::MatrixXd::Random(n, p);
+        const Eigen::MatrixXd B = Eigen::MatrixXd::Random(n, b);
+        const Eigen::MatrixXd S = Eigen::MatrixXd::Random(p, b);
+        const Eigen::MatrixXd C0 = Eigen::MatrixXd::Random(n, b);
+        for (bool blas : {false, true}) {
+          GemmForceBlas(blas);
+          for (int threads : {1, 2}) {
+            Eigen::MatrixXd tn(p, b);
+            GemmTN(A, B, tn, threads);
+            EXPECT_LT((tn - A.transpose() * B).cwiseAbs().maxCoeff(), 1e-12 * (1 + n)) << n << " " << p << " " << b;
+            Eigen::MatrixXd nn = C0;
+            GemmNN(-0.5, A, S, 2.0, nn, threads);
+            EXPECT_LT((nn - (2.0 * C0 - 0.5 * A * S)).cwiseAbs().maxCoeff(), 1e-12 * (1 + p)) << n << " " << p;
+            Eigen::MatrixXd zero_beta = Eigen::MatrixXd::Constant(n, b, std::nan(""));
+            GemmNN(1.0, A, S, 0.0, zero_beta, threads);
+            EXPECT_LT((zero_beta - A * S).cwiseAbs().maxCoeff(), 1e-12 * (1 + p));
+          }
+        }
+        GemmForceBlas(false);
+      }
+    }
+  }
+}
+
+TEST(EigensolverTest, SparseLdltSolvesAndCountsInertia) {
+  const TriMesh sphere = MakeIcosphere(2);  // 162 vertices: dense reference is cheap
+  const LaplacianAndMass lm = CotanLaplacian(sphere.V, sphere.F);
+  const Eigen::Index n = lm.M.size();
+  const Eigen::VectorXd isq = lm.M.cwiseSqrt().cwiseInverse();
+  const Eigen::MatrixXd A = isq.asDiagonal() * Eigen::MatrixXd(lm.L) * isq.asDiagonal();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (A + A.transpose()));
+  SparseLdlt ldlt;
+  for (double tau : {-0.5, 1.0, 3.0, 7.0, 15.0}) {
+    SparseMatrixD K = lm.L;
+    for (Eigen::Index i = 0; i < n; ++i) K.coeffRef(i, i) -= tau * lm.M(i);
+    ASSERT_TRUE(ldlt.Factor(K)) << tau;
+    EXPECT_EQ(ldlt.negative_pivots(), (es.eigenvalues().array() < tau).count()) << tau;
+    for (int cols : {1, 5, 8, 21}) {
+      const Eigen::MatrixXd B = Eigen::MatrixXd::Random(n, cols);
+      Eigen::MatrixXd X = B;
+      ldlt.Solve(X, 2);
+      EXPECT_LT((Eigen::MatrixXd(K) * X - B).cwiseAbs().maxCoeff(), 1e-8 * (1 + X.cwiseAbs().maxCoeff())) << tau;
+    }
+  }
 }
 
 }  // namespace
