@@ -1,1 +1,1 @@
-meshae_core_module(mesh DEPS meshae::common Eigen3::Eigen OpenMeshCore draco::draco)
+meshae_core_module(mesh DEPS meshae::common Eigen3::Eigen draco::draco)

@@ -1,4 +1,5 @@
-meshae_test_suite(mesh_test DEPS meshae::mesh meshae::data)
+# OpenMesh only in the tests: it proves that the files meshae writes are read by a widely used library.
+meshae_test_suite(mesh_test DEPS meshae::mesh meshae::data OpenMeshCore)
 
 # The Draco hostile-input corpus a second time, under AddressSanitizer (ctest -L asan). The meshae sources it
 # exercises are compiled into the executable with the sanitizer; Draco stays the uninstrumented system library, whose
