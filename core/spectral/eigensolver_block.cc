@@ -80,17 +80,34 @@ void FillRandom(Ref X, std::mt19937_64& rng) {
     for (Index r = 0; r < X.rows(); ++r) X(r, c) = uniform(rng);
 }
 
-// Orthogonalises W against the orthonormal `basis` (classical Gram-Schmidt, twice) and orthonormalises it:
-// W_in = basis C + Q R on return, with W holding Q.
-void OrthonormalizeAgainst(const ConstRef& basis, Ref W, MatrixXd& C, MatrixXd& R, std::mt19937_64& rng,
+// Orthogonalises W against the orthonormal `basis` and orthonormalises it: W_in = basis C + Q R on return, with W
+// holding Q. For a symmetric operator, W = Op V_j is orthogonal in exact arithmetic to every block but the last
+// two (and, right after a thick restart, the kept Ritz vectors), so the bulk is removed by a cheap local
+// Gram-Schmidt against the trailing `local` columns (twice), and one pass against the whole basis corrects the
+// rounding errors. A second whole pass runs only when that pass removed a large part of some column (the
+// Daniel-Gragg-Kaufman-Stewart criterion, eta = 1/sqrt 2): after a restart, or when orthogonality was really lost.
+// The whole-basis passes are the memory-bound part of the method, so this halves its dominant cost.
+void OrthonormalizeAgainst(const ConstRef& basis, Ref W, Index local, MatrixXd& C, MatrixXd& R, std::mt19937_64& rng,
                            int threads) {
   const Index q = basis.cols(), b = W.cols();
   C.setZero(q, b);
   MatrixXd D(q, b);
+  local = std::min(local, q);
+  if (local > 0 && local < q) {
+    const auto tail = basis.rightCols(local);
+    for (int pass = 0; pass < 2; ++pass) {
+      const MatrixXd Dl = tail.transpose() * W;
+      W.noalias() -= tail * Dl;
+      C.bottomRows(local) += Dl;
+    }
+  }
   for (int pass = 0; pass < 2; ++pass) {
+    const VectorXd before = W.colwise().norm().transpose();
     GemmTN(basis, W, D, threads);
     GemmNN(-1.0, basis, D, 1.0, W, threads);
     C += D;
+    const VectorXd after = W.colwise().norm().transpose();
+    if ((after.array() >= 0.7071067811865476 * before.array()).all()) break;
   }
   HouseholderQr(W, R);
   const VectorXd diag = R.diagonal().cwiseAbs();
@@ -141,7 +158,7 @@ absl::StatusOr<BlockLanczosResult> BlockLanczos(Index n, const std::function<voi
       MatrixXd W = V.middleCols(p, b);
       apply(W);
       result.applications += b;
-      OrthonormalizeAgainst(V.leftCols(p + b), W, C, R, rng, options.threads);
+      OrthonormalizeAgainst(V.leftCols(p + b), W, 2 * b, C, R, rng, options.threads);
       H.block(0, p, p + b, b) = C;
       V.middleCols(p + b, b) = W;
       H.block(p + b, p, b, b) = R;

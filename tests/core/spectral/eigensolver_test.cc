@@ -43,6 +43,10 @@ TEST_P(UnitSphereSpectrumTest, First36EigenvaluesMatchAnalyticWithin1Percent) {
   // The next eigenvalue starts the l = 6 cluster: the multiplicities above are exact, not merely plausible.
   EXPECT_NEAR(basis->values(36), 42.0, 0.42);
   EXPECT_LT(OrthonormalityError(basis->vectors, lm.M), 1e-8);
+  // An eigenvalue repeated more often than the block size (here up to 11 copies) can lose copies in block
+  // Lanczos: the inertia check must notice and hand over to Spectra, so whatever ran, the answer is verified or
+  // came from the fallback.
+  if (basis->block_lanczos) EXPECT_TRUE(basis->count_verified);
 }
 
 // The sphere's exactly repeated eigenvalues are the hard case for Lanczos methods: every method must find them.
