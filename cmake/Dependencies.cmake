@@ -54,3 +54,8 @@ find_library(LAPACK_LIBRARY lapack REQUIRED)
 add_library(meshae_lapack INTERFACE)
 target_link_libraries(meshae_lapack INTERFACE ${LAPACK_LIBRARY} ${BLAS_LIBRARY})
 add_library(meshae::lapack ALIAS meshae_lapack)
+
+# Faiss (libfaiss-dev): exact nearest-neighbour search in 30-120 dimensions, the hot loop of fmap -> p2p and
+# ZoomOut. Its config needs OpenMP.
+find_package(OpenMP REQUIRED)
+find_package(faiss CONFIG REQUIRED)

@@ -1,0 +1,1 @@
+meshae_core_module(fmap DEPS meshae::spectral faiss)
