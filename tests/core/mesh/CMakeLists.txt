@@ -20,8 +20,21 @@ if(MESHAE_ASAN_TESTS)
     draco::draco Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format
     GTest::gtest GTest::gmock GTest::gtest_main)
   add_test(NAME draco_corpus_asan COMMAND draco_corpus_asan_test)
+
+  # The file readers' suite (hostile files, every prefix and thousands of corruptions per format) under ASan too,
+  # with every meshae source it can reach compiled instrumented.
+  file(GLOB asan_mesh_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/core/mesh/*.cc ${PROJECT_SOURCE_DIR}/core/common/*.cc)
+  add_executable(mesh_io_asan_test mesh_io_test.cc validation_test.cc ${asan_mesh_sources})
+  target_include_directories(mesh_io_asan_test PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_options(mesh_io_asan_test PRIVATE ${asan_flags})
+  target_link_options(mesh_io_asan_test PRIVATE ${asan_flags})
+  target_link_libraries(mesh_io_asan_test PRIVATE
+    draco::draco Eigen3::Eigen OpenMeshCore spdlog::spdlog xxHash::xxhash absl::status absl::statusor absl::strings
+    absl::str_format GTest::gtest GTest::gmock GTest::gtest_main)
+  add_test(NAME mesh_io_asan COMMAND mesh_io_asan_test)
   set(asan_options max_allocation_size_mb=256 hard_rss_limit_mb=1024 quarantine_size_mb=64
                    allocator_may_return_null=0 detect_leaks=1 abort_on_error=1)
   list(JOIN asan_options ":" asan_options)
-  set_tests_properties(draco_corpus_asan PROPERTIES LABELS asan TIMEOUT 120 ENVIRONMENT "ASAN_OPTIONS=${asan_options}")
+  set_tests_properties(draco_corpus_asan mesh_io_asan PROPERTIES LABELS asan TIMEOUT 300
+                       ENVIRONMENT "ASAN_OPTIONS=${asan_options}")
 endif()
