@@ -1,46 +1,30 @@
 // The k smallest eigenpairs of the generalized problem L phi = lambda M phi (M diagonal, from CotanLaplacian).
 //
-// Method: with D = M, the problem is the standard symmetric one A psi = lambda psi for A = D^-1/2 L D^-1/2 and
-// phi = D^-1/2 psi. Spectra's Lanczos runs in shift-invert mode: the operator (A - sigma I)^-1 =
-// D^1/2 (L - sigma D)^-1 D^1/2 needs one sparse factorisation of L - sigma D per shift, and the Euclidean Lanczos
-// vectors give Phi^T M Phi = I directly.
+// With D = M the problem is the standard symmetric one A psi = lambda psi for A = D^-1/2 L D^-1/2, phi = D^-1/2 psi,
+// so Euclidean-orthonormal Krylov vectors give Phi^T M Phi = I directly. Every mode works on the shift-inverted
+// operator (A - sigma I)^-1 = D^1/2 (L - sigma D)^-1 D^1/2: one sparse factorisation per shift.
 //
-// Spectrum slicing (the default for large k): a single Lanczos run for k = 128 spends most of its time
-// re-orthogonalising against a basis of ~2k vectors (memory-bound, quadratic in k). Instead the interval
-// [0, upper) that holds the k smallest eigenvalues (upper from Weyl's law, lambda_n ~ 4 pi n / area, checked
-// with an inertia count) is cut into slices [sigma_j, sigma_j+1). The LDL^T factorisation at each sigma_j gives,
-// by Sylvester's law of inertia, the exact number of eigenvalues below sigma_j, so every slice knows how many
-// eigenpairs it must find; each slice runs shift-invert Lanczos at sigma_j selecting the eigenvalues just above
-// it (largest algebraic values of the inverted operator). Slices are independent and run on separate threads.
-// A slice that finds fewer pairs than its count (Lanczos can miss copies of an exactly repeated eigenvalue) is
-// retried with a wider subspace, and if that fails the whole solve falls back to a single shift. The union is
-// finally M-orthonormalised with a Rayleigh-Ritz step when slices meet at nearly equal eigenvalues.
-//
-// Default (slice_size = 0, block_lanczos = true): ONE shift, thick-restart BLOCK Lanczos (eigensolver_block.h)
-// on (A - sigma I)^-1, block size 4, basis ~2.25k, keep k + 1 + k/4 at restarts; operator = our multi-RHS LDL^T
-// triangular solves (eigensolver_ldlt.h, CHOLMOD simplicial LDL^T + AMD); orthogonalisation = block CGS2 through
-// runtime-dispatched AVX-512 kernels (eigensolver_gemm.h). Afterwards L - tau M is factored once more with tau in
-// the widest gap above the k-th eigenvalue; its negative-pivot count must equal the pairs found below tau
-// (count_verified), otherwise, or on any failure, Spectra's single-vector solve below runs instead.
-// Why (k = 128, tools: /tmp harness, 2-core Xeon model 207 shared with concurrent builds, load 2.5-6, so wall
-// times are inflated 2-3x and noisy; all variants run interleaved):
-//   - Spectra single shift: 323 (FAUST) / 388 (elephant) applications; 0.48-1.2 s / 2.4-3.4 s; 45-55% in gemv
-//     re-orthogonalisation.
-//   - Block Lanczos b = 4: 416 / 544 applications, 0.60-0.73 s / 1.7 s; b = 8: 544 / 544; b = 16: 672; b = 32:
-//     1184 (FAUST). Larger blocks need many more applications: the Krylov degree per basis size drops.
-//   - OpenBLAS 0.3.21 does not know this CPU and runs its SSE3 "Prescott" kernels: dgemm at 4-7 GF/s on these
-//     shapes vs 8-53 GF/s with OPENBLAS_CORETYPE=SkylakeX; hence eigensolver_gemm.h.
-//   - Eigenvalues equal Spectra's to 3e-12 (FAUST) / 6e-11 (elephant) relative; Phi^T M Phi = I to 1e-14.
-//   - Orthogonalisation is 4 n m^2 flops (m = basis size ~290): 1.7 GFlop on FAUST, 5.2 on the elephant; that, not
-//     the factorisation (8-10 ms / 30-40 ms) or the solves (~20% of the time), bounds the method.
-//
-// The single-shift mode factors L - sigma D at a small negative sigma, which keeps the matrix positive definite
-// even with several zero eigenvalues (several components): CHOLMOD supernodal or Eigen's simplicial LDL^T.
+// Modes (numbers and the measurements behind the choice: docs/benchmarks.md):
+// - Block Lanczos (default): one shift, thick-restart block Lanczos (eigensolver_block.h; block 4, basis ~2.25k)
+//   with multi-right-hand-side LDL^T solves (eigensolver_ldlt.h) and re-orthogonalisation through run-time
+//   selected AVX-512 kernels (eigensolver_gemm.h). Afterwards L - tau M is factored once more with tau in the
+//   widest gap above the k-th eigenvalue: its negative-pivot count (Sylvester's law of inertia) must equal the
+//   number of pairs found below tau (count_verified). If it does not (an eigenvalue repeated more often than the
+//   block size can lose copies), or anything fails, the Spectra mode runs instead. About 1.5x faster than the
+//   Spectra mode at k = 128 on 5k-15k vertex meshes, where Spectra spends half its time in memory-bound gemv
+//   re-orthogonalisation.
+// - Spectra (block_lanczos = false): Spectra's single-vector shift-invert Lanczos at a small negative shift, which
+//   keeps L - sigma D positive definite even with several zero eigenvalues (several components); CHOLMOD
+//   supernodal LL^T or Eigen's simplicial LDL^T. On failure (factorisation not positive definite, Lanczos not
+//   converged) it retries with a shift ten times larger and a wider Krylov subspace; the final error says which
+//   stage failed and with what parameters.
+// - Sliced (slice_size > 0; eigensolver_sliced.h): [0, upper), with upper from Weyl's law (lambda_n ~ 4 pi n /
+//   area) checked by an inertia count, is cut into slices [sigma_j, sigma_j+1); the LDL^T at each sigma_j counts
+//   the eigenvalues below it, so each slice knows how many pairs it must find, and slices run on separate threads.
+//   Measured no faster here (more Lanczos steps in all), kept for large k.
 //
 // Results: ascending eigenvalues, lambda_0 clamped to >= 0, each eigenvector's sign fixed so that its
-// largest-magnitude entry is positive. On failure (factorisation not positive definite, Lanczos not converged)
-// the solve is retried with a shift ten times larger and a wider Krylov subspace; the final error says which
-// stage failed and with what parameters.
+// largest-magnitude entry is positive. Meshes below dense_threshold vertices use a dense solver.
 #pragma once
 
 #include <string>
