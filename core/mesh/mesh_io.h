@@ -4,7 +4,7 @@
 //   .drc                 Draco (core/mesh/draco_codec.h).
 // A read returns every face of the file or an error: polygons are fan-triangulated (with a warning and a count
 // in MeshReadInfo), nothing is dropped or merged silently. The one merge is STL's: STL stores each triangle's
-// corners separately, and corners with equal coordinates become one vertex (see mesh_io.cc).
+// corners separately, and corners with equal coordinates become one vertex (see format_stl.cc).
 // Ascii formats written with ascii_precision 17, and binary PLY (double coordinates), round-trip a mesh exactly;
 // binary STL holds float32.
 // Every read is followed by ValidateMesh with the caller's policy: a file never yields a mesh with
