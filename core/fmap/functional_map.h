@@ -1,0 +1,58 @@
+// The functional map solve with Laplacian commutativity (DESIGN.md section 3), in closed form row by row.
+//
+// Given descriptor coefficients A = Phi_s^+ D_s (k_s by d) on the source and B = Phi_t^+ D_t (k_t by d) on the
+// target, C_source_to_target (k_t by k_s, a_t = C a_s) minimises
+//   ||C A - B||^2 + mu sum_rc mask_rc C_rc^2.
+// The penalty is diagonal per row, so the problem separates: row r solves the k_s by k_s SPD system
+//   (A A^T + mu diag(mask_r)) c_r^T = A B_r^T.
+// A A^T is formed once; each row adds its own diagonal and takes one Cholesky (LDL^T) factorisation.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "absl/status/statusor.h"
+#include "core/spectral/mesh_operators.h"
+
+namespace meshae {
+
+enum class LaplacianMaskKind {
+  kPlain,      // (lambda_t,r - lambda_s,c)^2
+  kResolvent,  // resolvent of the scaled spectra (Ren et al. 2019); what learning uses
+};
+
+struct FunctionalMapSolveOptions {
+  double mu = 1e-3;  // weight of the Laplacian commutativity term; 0 gives plain least squares
+  LaplacianMaskKind mask = LaplacianMaskKind::kPlain;
+};
+
+// k_t by k_s penalty weights for C_source_to_target. Resolvent: both spectra divided by their joint maximum,
+// g = lambda^0.5, re = g / (g^2 + 1), im = 1 / (g^2 + 1), mask_rc = (re_t,r - re_s,c)^2 + (im_t,r - im_s,c)^2.
+// InvalidArgument for empty or negative/non-finite eigenvalues.
+absl::StatusOr<Eigen::MatrixXd> LaplacianCommutativityMask(const Eigen::VectorXd& source_eigenvalues,
+                                                           const Eigen::VectorXd& target_eigenvalues,
+                                                           LaplacianMaskKind kind);
+
+// Returns C_source_to_target, k_t by k_s, with k_s = source_coefficients.rows() = source_eigenvalues.size() and
+// k_t likewise. InvalidArgument on mismatched sizes (also a different descriptor count d), negative mu, or a row
+// system that is not positive definite (mu = 0 with fewer independent descriptors than k_s).
+absl::StatusOr<Eigen::MatrixXd> SolveFunctionalMap(const Eigen::MatrixXd& source_coefficients,
+                                                   const Eigen::MatrixXd& target_coefficients,
+                                                   const Eigen::VectorXd& source_eigenvalues,
+                                                   const Eigen::VectorXd& target_eigenvalues,
+                                                   const FunctionalMapSolveOptions& options = {});
+
+// Phi[:, :k]^T M F: the coefficients of the columns of `functions` (#V by d) in the first k basis functions.
+// InvalidArgument when k exceeds the basis or the row counts differ.
+absl::StatusOr<Eigen::MatrixXd> ProjectOntoBasis(const Eigen::MatrixXd& basis, const Eigen::VectorXd& mass,
+                                                 const Eigen::MatrixXd& functions, int k);
+
+// Convenience: projects the descriptors (#V_s by d, #V_t by d) onto the first k_source / k_target eigenfunctions
+// of each shape and solves. Returns C_source_to_target (k_target by k_source).
+absl::StatusOr<Eigen::MatrixXd> FunctionalMapFromDescriptors(const MeshOperators& source,
+                                                             const Eigen::MatrixXd& source_descriptors,
+                                                             const MeshOperators& target,
+                                                             const Eigen::MatrixXd& target_descriptors,
+                                                             int k_source, int k_target,
+                                                             const FunctionalMapSolveOptions& options = {});
+
+}  // namespace meshae

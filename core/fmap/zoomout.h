@@ -1,0 +1,76 @@
+// ZoomOut (Melzi et al. 2019, DESIGN.md section 3): spectral upsampling of a functional map. From C at size
+// k_start, repeat: p2p from C at the current size, then C from that p2p at size + step; finish with a p2p at
+// k_end. Paper defaults: 30 -> 120 in 30 steps of 3.
+//
+// Cost: one nearest-neighbour search per iteration (#V_t queries among #V_s points in k dimensions), dominating
+// everything else. No index is reused: the points Phi_s[:, :k] C^T and the queries Phi_t[:, :k] both change every
+// iteration, so a brute-force GEMM (core/fmap/nearest_neighbors.h) is as good as any index here.
+//
+// Measured on FAUST_r tr_reg_000 -> tr_reg_001 (4999 / 5000 vertices, NormalizeArea, ComputeMeshOperators k_eig
+// 128; WKS fmap at k = 30, mu 1e-3, plain mask; 30 -> 120 step 3; eigensolve not counted; harness
+// tests/core/fmap/fmap_benchmark_test.cc DISABLED_ZoomOutFaust; 2-core Xeon shared with other builds, load
+// average 2-7, so times are inflated and vary by ~1.5x). Error: mean Euclidean distance on the area-normalised
+// source between mapped and true point over the 5000 .vts pairs, x100 (the WKS map alone: 3.64).
+//     exact (all vertices)               6.5-10.9 s   error 1.29
+//     FPS  300 + 300 samples             0.35 s       error 2.14
+//     FPS  500 + 500 samples             0.40-0.49 s  error 1.70
+//     FPS 1000 + 1000 samples            0.71-0.87 s  error 1.30
+//     FPS 2000 + 2000 samples            1.3-2.5 s    error 1.34
+// Exact ZoomOut spends 96% in 31 nearest-neighbour searches of 5000 x 5000 in 30..120 dimensions (~116 GFlop);
+// the sampled mode is the only way to the 0.5 s per pair target here; its final full-resolution p2p at k = 120
+// is most of what remains. Voronoi-mass weights (target_weights) measured no better than none with FPS samples.
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "absl/status/statusor.h"
+#include "core/fmap/nearest_neighbors.h"
+
+namespace meshae {
+
+struct ZoomOutOptions {
+  int k_start = 30;
+  int k_end = 120;
+  int step = 3;
+  NearestNeighborOptions nearest_neighbors;
+};
+
+// Acceleration (Melzi et al. 2019, section on efficiency): run the iterations on vertex subsets only, e.g.
+// FarthestPointSampling (sampling.h) of ~1000 vertices per shape. Each iteration then matches target samples
+// among source samples, and C at the next size is the least-squares fit Phi_t[St, :k] C = Phi_s[T(St), :k]
+// (no mass matrix on a subset); only the final p2p runs on all vertices. Empty = all vertices (exact ZoomOut).
+// The target subset needs at least k_end vertices for the least-squares fit to be determined.
+struct ZoomOutSamples {
+  std::vector<int> source;
+  std::vector<int> target;
+  // Optional, one positive weight per target sample (e.g. its Voronoi area, FarthestPointSamplingWithWeights):
+  // a weighted fit, which with every vertex and the mass as weights is exactly the full ZoomOut step.
+  Eigen::VectorXd target_weights;
+};
+
+struct ZoomOutResult {
+  std::vector<int> target_to_source;  // #V_t, the final p2p map at k_end
+  Eigen::MatrixXd C_source_to_target;  // k_end by k_end, the map the final p2p was computed from
+  int iterations = 0;                  // upsampling steps (30 with the defaults)
+  double nearest_neighbor_seconds = 0;
+  double seconds = 0;
+};
+
+// `C_source_to_target_initial` must be k_start by k_start. Bases: #V by >= k_end, M-orthonormal; `target_mass`
+// #V_t. InvalidArgument for inconsistent options or sizes.
+absl::StatusOr<ZoomOutResult> ZoomOut(const Eigen::MatrixXd& C_source_to_target_initial,
+                                      const Eigen::MatrixXd& source_basis, const Eigen::MatrixXd& target_basis,
+                                      const Eigen::VectorXd& target_mass, const ZoomOutOptions& options = {},
+                                      const ZoomOutSamples& samples = {});
+
+// Starts from a p2p map instead: C at k_start from `target_to_source`, then ZoomOut.
+absl::StatusOr<ZoomOutResult> ZoomOutFromPointMap(const std::vector<int>& target_to_source,
+                                                  const Eigen::MatrixXd& source_basis,
+                                                  const Eigen::MatrixXd& target_basis,
+                                                  const Eigen::VectorXd& target_mass,
+                                                  const ZoomOutOptions& options = {},
+                                                  const ZoomOutSamples& samples = {});
+
+}  // namespace meshae
