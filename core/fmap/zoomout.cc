@@ -63,29 +63,35 @@ absl::StatusOr<Eigen::MatrixXd> IterateOnSamples(Eigen::MatrixXd C, const Eigen:
   return C;
 }
 
+// Checks the optional sample subsets (empty = exact ZoomOut).
+absl::Status CheckSamples(const ZoomOutSamples& samples, const ZoomOutOptions& options,
+                          const Eigen::MatrixXd& source_basis, const Eigen::MatrixXd& target_basis) {
+  if (samples.source.empty() && samples.target.empty()) return absl::OkStatus();
+  if (samples.source.empty() || static_cast<int64_t>(samples.target.size()) < options.k_end) {
+    return absl::InvalidArgumentError(absl::StrCat("ZoomOut: samples need a non-empty source subset and at least "
+                                                   "k_end = ", options.k_end, " target vertices; got ",
+                                                   samples.source.size(), " and ", samples.target.size()));
+  }
+  MESHAE_RETURN_IF_ERROR(CheckSubset(samples.source, source_basis.rows(), "source"));
+  MESHAE_RETURN_IF_ERROR(CheckSubset(samples.target, target_basis.rows(), "target"));
+  const Eigen::VectorXd& w = samples.target_weights;
+  if (w.size() != 0 && (w.size() != static_cast<Eigen::Index>(samples.target.size()) || !w.allFinite() ||
+                        (w.array() <= 0).any())) {
+    return absl::InvalidArgumentError(absl::StrCat("ZoomOut: target_weights needs ", samples.target.size(),
+                                                   " positive finite entries, got ", w.size()));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<ZoomOutResult> ZoomOut(const Eigen::MatrixXd& C_source_to_target_initial,
                                       const Eigen::MatrixXd& source_basis, const Eigen::MatrixXd& target_basis,
                                       const Eigen::VectorXd& target_mass, const ZoomOutOptions& options,
-                                      const ZoomOutSamples& samples) {
+                                                  const ZoomOutSamples& samples) {
   MESHAE_RETURN_IF_ERROR(CheckOptions(options, source_basis, target_basis));
-  const bool sampled = !samples.source.empty() || !samples.target.empty();
-  if (sampled) {
-    if (samples.source.empty() || static_cast<int64_t>(samples.target.size()) < options.k_end) {
-      return absl::InvalidArgumentError(absl::StrCat("ZoomOut: samples need a non-empty source subset and at least "
-                                                     "k_end = ", options.k_end, " target vertices; got ",
-                                                     samples.source.size(), " and ", samples.target.size()));
-    }
-    MESHAE_RETURN_IF_ERROR(CheckSubset(samples.source, source_basis.rows(), "source"));
-    MESHAE_RETURN_IF_ERROR(CheckSubset(samples.target, target_basis.rows(), "target"));
-    const Eigen::VectorXd& w = samples.target_weights;
-    if (w.size() != 0 && (w.size() != static_cast<Eigen::Index>(samples.target.size()) || !w.allFinite() ||
-                          (w.array() <= 0).any())) {
-      return absl::InvalidArgumentError(absl::StrCat("ZoomOut: target_weights needs ", samples.target.size(),
-                                                     " positive finite entries, got ", w.size()));
-    }
-  }
+  MESHAE_RETURN_IF_ERROR(CheckSamples(samples, options, source_basis, target_basis));
+  const bool sampled = !samples.source.empty();
   if (C_source_to_target_initial.rows() != options.k_start || C_source_to_target_initial.cols() != options.k_start) {
     return absl::InvalidArgumentError(absl::StrCat("ZoomOut: initial C_source_to_target is ",
                                                    C_source_to_target_initial.rows(), " by ",
@@ -123,24 +129,9 @@ absl::StatusOr<ZoomOutResult> ZoomOutFromPointMap(const std::vector<int>& target
                                                   const Eigen::MatrixXd& source_basis,
                                                   const Eigen::MatrixXd& target_basis,
                                                   const Eigen::VectorXd& target_mass, const ZoomOutOptions& options,
-                                      const ZoomOutSamples& samples) {
+                                                  const ZoomOutSamples& samples) {
   MESHAE_RETURN_IF_ERROR(CheckOptions(options, source_basis, target_basis));
-  const bool sampled = !samples.source.empty() || !samples.target.empty();
-  if (sampled) {
-    if (samples.source.empty() || static_cast<int64_t>(samples.target.size()) < options.k_end) {
-      return absl::InvalidArgumentError(absl::StrCat("ZoomOut: samples need a non-empty source subset and at least "
-                                                     "k_end = ", options.k_end, " target vertices; got ",
-                                                     samples.source.size(), " and ", samples.target.size()));
-    }
-    MESHAE_RETURN_IF_ERROR(CheckSubset(samples.source, source_basis.rows(), "source"));
-    MESHAE_RETURN_IF_ERROR(CheckSubset(samples.target, target_basis.rows(), "target"));
-    const Eigen::VectorXd& w = samples.target_weights;
-    if (w.size() != 0 && (w.size() != static_cast<Eigen::Index>(samples.target.size()) || !w.allFinite() ||
-                          (w.array() <= 0).any())) {
-      return absl::InvalidArgumentError(absl::StrCat("ZoomOut: target_weights needs ", samples.target.size(),
-                                                     " positive finite entries, got ", w.size()));
-    }
-  }
+  MESHAE_RETURN_IF_ERROR(CheckSamples(samples, options, source_basis, target_basis));
   MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd C,
                           FunctionalMapFromPointMap(target_to_source, source_basis, target_basis, target_mass,
                                                     options.k_start, options.k_start));
