@@ -88,7 +88,7 @@ absl::Status CheckSamples(const ZoomOutSamples& samples, const ZoomOutOptions& o
 absl::StatusOr<ZoomOutResult> ZoomOut(const Eigen::MatrixXd& C_source_to_target_initial,
                                       const Eigen::MatrixXd& source_basis, const Eigen::MatrixXd& target_basis,
                                       const Eigen::VectorXd& target_mass, const ZoomOutOptions& options,
-                                                  const ZoomOutSamples& samples) {
+                                      const ZoomOutSamples& samples) {
   MESHAE_RETURN_IF_ERROR(CheckOptions(options, source_basis, target_basis));
   MESHAE_RETURN_IF_ERROR(CheckSamples(samples, options, source_basis, target_basis));
   const bool sampled = !samples.source.empty();
