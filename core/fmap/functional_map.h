@@ -8,6 +8,8 @@
 // A A^T is formed once; each row adds its own diagonal and takes one Cholesky (LDL^T) factorisation.
 #pragma once
 
+#include <vector>
+
 #include <Eigen/Core>
 
 #include "absl/status/statusor.h"
@@ -54,5 +56,35 @@ absl::StatusOr<Eigen::MatrixXd> FunctionalMapFromDescriptors(const MeshOperators
                                                              const Eigen::MatrixXd& target_descriptors,
                                                              int k_source, int k_target,
                                                              const FunctionalMapSolveOptions& options = {});
+
+// A commutativity term for pairs of linear operators on functions, in the reduced bases: adds
+//   weight * sum_i ||C O_i^source - O_i^target C||^2
+// to the energy of SolveFunctionalMap. The orientation-preserving operators of core/fmap/orientation.h are the
+// reason it exists: unlike the Laplacian mask, these operators are not diagonal, so the term couples the rows of C.
+struct OperatorCommutativityTerm {
+  std::vector<Eigen::MatrixXd> source_operators;  // each k_s by k_s
+  std::vector<Eigen::MatrixXd> target_operators;  // each k_t by k_t, as many as source_operators
+  double weight = 0;
+};
+
+// Minimises ||C A - B||^2 + mu sum_rc mask_rc C_rc^2 + (the term above) over all k_t k_s entries of C at once:
+// the normal equations form one dense SPD system of size k_t k_s (900 for k = 30: a few tens of milliseconds),
+// assembled from Kronecker identities rather than by multiplying out the k_t k_s square operator matrices.
+// With weight 0 or no operators it equals SolveFunctionalMap. InvalidArgument as SolveFunctionalMap, and for
+// operator lists of different lengths, wrong operator sizes, or a negative / non-finite weight.
+absl::StatusOr<Eigen::MatrixXd> SolveFunctionalMapWithOperators(const Eigen::MatrixXd& source_coefficients,
+                                                                const Eigen::MatrixXd& target_coefficients,
+                                                                const Eigen::VectorXd& source_eigenvalues,
+                                                                const Eigen::VectorXd& target_eigenvalues,
+                                                                const OperatorCommutativityTerm& term,
+                                                                const FunctionalMapSolveOptions& options = {});
+
+// The value of the energy above (descriptor + Laplacian + operator terms) at C: for tests and diagnostics.
+absl::StatusOr<double> FunctionalMapEnergy(const Eigen::MatrixXd& C, const Eigen::MatrixXd& source_coefficients,
+                                           const Eigen::MatrixXd& target_coefficients,
+                                           const Eigen::VectorXd& source_eigenvalues,
+                                           const Eigen::VectorXd& target_eigenvalues,
+                                           const OperatorCommutativityTerm& term,
+                                           const FunctionalMapSolveOptions& options = {});
 
 }  // namespace meshae

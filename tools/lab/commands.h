@@ -12,5 +12,7 @@ void RegisterValidateCommand(CLI::App& app, int& exit_code);
 void RegisterConvertCommand(CLI::App& app, int& exit_code);
 void RegisterSynthCommand(CLI::App& app, int& exit_code);
 void RegisterSurveyCommand(CLI::App& app, int& exit_code);
+void RegisterMatchCommand(CLI::App& app, int& exit_code);
+void RegisterMatchEvalCommand(CLI::App& app, int& exit_code);
 
 }  // namespace meshae::lab

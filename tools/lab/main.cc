@@ -12,6 +12,8 @@ int main(int argc, char** argv) {
   meshae::lab::RegisterConvertCommand(app, exit_code);
   meshae::lab::RegisterSynthCommand(app, exit_code);
   meshae::lab::RegisterSurveyCommand(app, exit_code);
+  meshae::lab::RegisterMatchCommand(app, exit_code);
+  meshae::lab::RegisterMatchEvalCommand(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,53 @@
+#include "tools/lab/match_settings.h"
+
+#include <algorithm>
+
+namespace meshae::lab {
+
+AxiomaticMatchOptions LabMatchDefaults() {
+  AxiomaticMatchOptions options;
+  options.orientation_weight = kRecommendedOrientationWeight;
+  options.zoomout_samples = 500;
+  return options;
+}
+
+// Flags of the matching itself, identical for match and match-eval.
+void AddAxiomaticMatchFlags(CLI::App* cmd, AxiomaticMatchOptions& options) {
+  cmd->add_option("--k-fit", options.k_descriptor_fit, "size of the WKS functional map (ZoomOut's start)")
+      ->check(CLI::Range(2, 1024));
+  cmd->add_option("--k-end", options.zoomout.k_end, "ZoomOut's final size")->check(CLI::Range(2, 1024));
+  cmd->add_option("--step", options.zoomout.step, "ZoomOut's size increment per iteration")
+      ->check(CLI::Range(1, 1024));
+  cmd->add_option("--mu", options.solve.mu, "weight of the Laplacian commutativity term of the fit")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--orientation-weight", options.orientation_weight,
+                  "weight of the orientation-aware term (0: plain WKS, which can flip left and right)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--zoomout-samples", options.zoomout_samples,
+                  "farthest-point samples per shape for ZoomOut's iterations (0: exact, every vertex)")
+      ->check(CLI::Range(0, 100000000));
+}
+
+// The operators MatchAxiomatic needs: enough eigenpairs for ZoomOut's end (at least the pipeline's usual 128, so
+// that the eigensolve is the same one the rest of meshae caches), and tangent frames only when the orientation
+// term uses them, since the gradients cost as much again as the Laplacian.
+MeshOperatorOptions OperatorOptionsForMatching(const AxiomaticMatchOptions& options, int threads) {
+  MeshOperatorOptions ops;
+  ops.k_eig = std::max(128, options.zoomout.k_end);
+  ops.eigensolver.threads = threads;
+  ops.compute_gradients = options.orientation_weight > 0;
+  return ops;
+}
+
+// The settings a result was produced with, for the JSON reports (numbers are only comparable with these).
+nlohmann::json MatchSettingsJson(const AxiomaticMatchOptions& options, const MeshOperatorOptions& ops) {
+  return {{"k_fit", options.k_descriptor_fit},
+          {"k_end", options.zoomout.k_end},
+          {"step", options.zoomout.step},
+          {"mu", options.solve.mu},
+          {"orientation_weight", options.orientation_weight},
+          {"zoomout_samples", options.zoomout_samples},
+          {"k_eig", ops.k_eig}};
+}
+
+}  // namespace meshae::lab
