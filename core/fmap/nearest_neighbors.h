@@ -41,7 +41,7 @@ enum class NearestNeighborBackend {
 
 struct NearestNeighborOptions {
   NearestNeighborBackend backend = NearestNeighborBackend::kBlasBruteForce;
-  int threads = 2;                       // GEMM threads of the brute force (Faiss uses its OpenMP setting)
+  int threads = 1;                       // GEMM threads of the brute force (Faiss uses its OpenMP setting); 1: see eigensolver.h
   int64_t block_bytes = int64_t{16} << 20;  // brute force: bound on the #points x block distance buffer
 };
 

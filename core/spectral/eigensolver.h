@@ -48,7 +48,11 @@ struct EigensolverOptions {
   int slice_size = 0;
   // Threads: the block method's triangular solves (split by right-hand sides) and OpenBLAS (whose process-wide
   // thread count is set to this for the duration of the solve, then restored); the slices of the sliced mode.
-  int threads = 2;
+  // 1 by default: 2 threads gain ~15 % on an idle 2-core machine, but when the cores are shared (a server running
+  // several requests, a build beside it) every one of the ~100 fork-join points waits for a descheduled thread:
+  // measured 6.2 s instead of 0.79 s for FAUST_r k = 128 with a compiler on the other core. Parallelism across
+  // requests is the better use of cores.
+  int threads = 1;
   // One shift: block Lanczos with BLAS-3 solves and orthogonalisation (true), falling back to Spectra's single-
   // vector Lanczos when it fails; false goes straight to Spectra.
   bool block_lanczos = true;

@@ -31,7 +31,7 @@ struct MatchOptions {
   std::string target_path;
   std::string out_path;
   bool json = false;
-  int threads = 2;
+  int threads = 1;
   AxiomaticMatchOptions match = LabMatchDefaults();
 };
 

@@ -44,7 +44,7 @@ struct MatchEvalOptions {
   int limit = 0;           // 0: every pair
   std::string geodesic = "dijkstra";
   bool json = false;
-  int threads = 2;
+  int threads = 1;
   AxiomaticMatchOptions match = LabMatchDefaults();
 };
 

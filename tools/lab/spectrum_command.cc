@@ -24,7 +24,7 @@ struct SpectrumOptions {
   bool json = false;
   bool normalize = true;
   bool descriptors = false;
-  int threads = 2;
+  int threads = 1;
   int slice_size = EigensolverOptions{}.slice_size;
   std::string method = "block";  // block | spectra | sliced
 };

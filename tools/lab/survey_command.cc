@@ -28,7 +28,7 @@ struct SurveyOptions {
   std::string directory;
   int k = 128;
   bool json = false;
-  int threads = 2;
+  int threads = 1;
 };
 
 struct SurveyRow {

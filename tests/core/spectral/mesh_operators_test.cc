@@ -64,7 +64,7 @@ TEST(MeshOperatorsTest, KeyDependsOnGeometryConnectivityAndOptions) {
   MeshOperatorOptions more = options;
   more.k_eig = 30;
   MeshOperatorOptions threads = options;
-  threads.eigensolver.threads = 1;
+  threads.eigensolver.threads = 2;
   const ContentHash key = MeshOperatorKey(mesh, options);
   EXPECT_NE(key, MeshOperatorKey(moved, options));
   EXPECT_NE(key, MeshOperatorKey(flipped, options));
