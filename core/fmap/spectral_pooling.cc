@@ -1,0 +1,53 @@
+#include "core/fmap/spectral_pooling.h"
+
+#include <Eigen/QR>
+
+#include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+
+namespace meshae {
+namespace {
+
+absl::Status CheckBasis(const Eigen::MatrixXd& basis, const Eigen::MatrixXd& Ytilde, int k1) {
+  if (k1 < 1) return absl::InvalidArgumentError(absl::StrCat("k1 must be >= 1, got ", k1));
+  if (basis.cols() < k1) {
+    return absl::InvalidArgumentError(absl::StrCat("basis has ", basis.cols(), " columns, k1 = ", k1));
+  }
+  if (Ytilde.rows() != k1 || Ytilde.cols() < 1 || Ytilde.cols() > k1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("Ytilde is ", Ytilde.rows(), " by ", Ytilde.cols(), ", expected ", k1, " by k2 in [1, ", k1, "]"));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<Eigen::MatrixXd> SpectralPool(const Eigen::MatrixXd& basis, const Eigen::VectorXd& mass,
+                                             const Eigen::MatrixXd& Ytilde, int k1, const Eigen::MatrixXd& features) {
+  if (absl::Status s = CheckBasis(basis, Ytilde, k1); !s.ok()) return s;
+  if (mass.size() != basis.rows()) {
+    return absl::InvalidArgumentError(absl::StrCat("mass has ", mass.size(), " entries, basis ", basis.rows(), " rows"));
+  }
+  if (features.rows() != basis.rows()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("features have ", features.rows(), " rows, basis ", basis.rows()));
+  }
+  const Eigen::MatrixXd coefficients = basis.leftCols(k1).transpose() * (mass.asDiagonal() * features);  // k1 by F
+  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(Ytilde);
+  if (qr.rank() < Ytilde.cols()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("Ytilde (", Ytilde.rows(), " by ", Ytilde.cols(), ") has rank ", qr.rank()));
+  }
+  return Eigen::MatrixXd(qr.solve(coefficients));
+}
+
+absl::StatusOr<Eigen::MatrixXd> SpectralUnpool(const Eigen::MatrixXd& template_basis, const Eigen::MatrixXd& Ytilde_t,
+                                               int k1, const Eigen::MatrixXd& z) {
+  if (absl::Status s = CheckBasis(template_basis, Ytilde_t, k1); !s.ok()) return s;
+  if (z.rows() != Ytilde_t.cols()) {
+    return absl::InvalidArgumentError(absl::StrCat("z has ", z.rows(), " rows, Ytilde ", Ytilde_t.cols(), " columns"));
+  }
+  return Eigen::MatrixXd(template_basis.leftCols(k1) * (Ytilde_t * z));
+}
+
+}  // namespace meshae

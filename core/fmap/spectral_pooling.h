@@ -1,0 +1,24 @@
+// Spectral pooling and unpooling through a shape's canonical latent basis (DESIGN.md section 5).
+//
+// Pooling:   z = pinv(Ytilde_s) Phi_s[:, :k1]^T M_s F_s   (k2 by F), Phi_s M-orthonormal so Phi^T M = Phi^+.
+// Unpooling: Phi_t[:, :k1] Ytilde_t z                    (#V_t by F) onto template t.
+// pinv(Ytilde) (Ytilde k1 by k2, k1 >= k2) is applied as a column-pivoted Householder least-squares solve, so
+// Phi Ytilde z is the M-orthogonal projection of F onto span(Phi Ytilde).
+#pragma once
+
+#include <Eigen/Core>
+
+#include "absl/status/statusor.h"
+
+namespace meshae {
+
+// `basis` #V by >= k1 (M-orthonormal), `mass` #V, `Ytilde` k1 by k2 with 1 <= k2 <= k1, `features` #V by F.
+// InvalidArgument for sizes that do not chain (or k1 < 1); FailedPrecondition when Ytilde has rank < k2.
+absl::StatusOr<Eigen::MatrixXd> SpectralPool(const Eigen::MatrixXd& basis, const Eigen::VectorXd& mass,
+                                             const Eigen::MatrixXd& Ytilde, int k1, const Eigen::MatrixXd& features);
+
+// `template_basis` #V_t by >= k1, `Ytilde_t` k1 by k2, `z` k2 by F. InvalidArgument for sizes that do not chain.
+absl::StatusOr<Eigen::MatrixXd> SpectralUnpool(const Eigen::MatrixXd& template_basis, const Eigen::MatrixXd& Ytilde_t,
+                                               int k1, const Eigen::MatrixXd& z);
+
+}  // namespace meshae
