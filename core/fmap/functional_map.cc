@@ -162,6 +162,15 @@ absl::Status CheckSizes(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, cons
   return absl::OkStatus();
 }
 
+// The checks both the joint solve and the energy start with.
+absl::Status CheckJointInputs(const Eigen::MatrixXd& source_coefficients, const Eigen::MatrixXd& target_coefficients,
+                              const Eigen::VectorXd& source_eigenvalues, const Eigen::VectorXd& target_eigenvalues,
+                              const OperatorCommutativityTerm& term, const FunctionalMapSolveOptions& options) {
+  MESHAE_RETURN_IF_ERROR(
+      CheckSizes(source_coefficients, target_coefficients, source_eigenvalues, target_eigenvalues, options));
+  return CheckOperatorTerm(term, source_coefficients.rows(), target_coefficients.rows());
+}
+
 }  // namespace
 
 absl::StatusOr<Eigen::MatrixXd> SolveFunctionalMapWithOperators(const Eigen::MatrixXd& source_coefficients,
@@ -171,9 +180,8 @@ absl::StatusOr<Eigen::MatrixXd> SolveFunctionalMapWithOperators(const Eigen::Mat
                                                                 const OperatorCommutativityTerm& term,
                                                                 const FunctionalMapSolveOptions& options) {
   const Eigen::Index ks = source_coefficients.rows(), kt = target_coefficients.rows();
-  MESHAE_RETURN_IF_ERROR(
-      CheckSizes(source_coefficients, target_coefficients, source_eigenvalues, target_eigenvalues, options));
-  MESHAE_RETURN_IF_ERROR(CheckOperatorTerm(term, ks, kt));
+  MESHAE_RETURN_IF_ERROR(CheckJointInputs(source_coefficients, target_coefficients, source_eigenvalues,
+                                          target_eigenvalues, term, options));
   if (term.weight == 0 || term.source_operators.empty()) {
     return SolveFunctionalMap(source_coefficients, target_coefficients, source_eigenvalues, target_eigenvalues,
                               options);
@@ -228,9 +236,8 @@ absl::StatusOr<double> FunctionalMapEnergy(const Eigen::MatrixXd& C, const Eigen
                                            const OperatorCommutativityTerm& term,
                                            const FunctionalMapSolveOptions& options) {
   const Eigen::Index ks = source_coefficients.rows(), kt = target_coefficients.rows();
-  MESHAE_RETURN_IF_ERROR(
-      CheckSizes(source_coefficients, target_coefficients, source_eigenvalues, target_eigenvalues, options));
-  MESHAE_RETURN_IF_ERROR(CheckOperatorTerm(term, ks, kt));
+  MESHAE_RETURN_IF_ERROR(CheckJointInputs(source_coefficients, target_coefficients, source_eigenvalues,
+                                          target_eigenvalues, term, options));
   if (C.rows() != kt || C.cols() != ks) {
     return absl::InvalidArgumentError(
         absl::StrCat("functional map: C is ", C.rows(), "x", C.cols(), ", need ", kt, "x", ks));

@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 
 #include "absl/strings/str_cat.h"
+#include "core/spectral/face_gradients.h"
 
 namespace meshae {
 
@@ -36,15 +37,14 @@ absl::StatusOr<std::vector<Eigen::MatrixXd>> OrientationOperators(const TriMesh&
   for (Eigen::Index t = 0; t < nf; ++t) {
     const Eigen::Vector3d p[3] = {mesh.V.row(mesh.F(t, 0)).transpose(), mesh.V.row(mesh.F(t, 1)).transpose(),
                                   mesh.V.row(mesh.F(t, 2)).transpose()};
-    const Eigen::Vector3d cross = (p[1] - p[0]).cross(p[2] - p[0]);
-    const double twice_area = cross.norm();
+    const FaceHatGradients face = HatGradientsOfFace(p);
     hat_grads.row(t).setZero();
     normals.row(t).setZero();
-    if (!(twice_area > 0) || !std::isfinite(twice_area)) continue;
-    const Eigen::Vector3d n = cross / twice_area;
-    normals.row(t) = n.transpose();
+    if (!face.valid) continue;
+    const double twice_area = face.twice_area;
+    normals.row(t) = face.normal.transpose();
     for (int j = 0; j < 3; ++j) {
-      const Eigen::Vector3d g = n.cross(p[(j + 2) % 3] - p[(j + 1) % 3]) / twice_area;
+      const Eigen::Vector3d g = face.grads.col(j);
       hat_grads.block<1, 3>(t, 3 * j) = g.transpose();
       const auto phi = basis.row(mesh.F(t, j));
       for (int c = 0; c < 3; ++c) grad_basis[c].row(t) += g(c) * phi;

@@ -17,6 +17,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/mesh/normalization.h"
 #include "core/spectral/eigensolver_ldlt.h"
+#include "core/spectral/face_gradients.h"
 #include "core/spectral/laplacian.h"
 
 namespace meshae {
@@ -308,13 +309,7 @@ absl::StatusOr<std::unique_ptr<HeatGeodesicSolver>> HeatGeodesicSolver::Create(c
       m.divergence[f].row(b) -= half_cot * e.transpose();
       edge_sum += e.norm();
     }
-    const Eigen::Vector3d cross = (p[1] - p[0]).cross(p[2] - p[0]);
-    const double twice_area = cross.norm();
-    if (!(twice_area > 0)) continue;
-    const Eigen::Vector3d normal = cross / twice_area;
-    for (int c = 0; c < 3; ++c) {
-      m.grad_basis[f].col(c) = normal.cross(p[(c + 2) % 3] - p[(c + 1) % 3]) / twice_area;
-    }
+    m.grad_basis[f] = HatGradientsOfFace(p).grads;  // zero for zero-area faces
   }
   const double h = edge_sum / (3.0 * nf);
   if (!(h > 0)) return absl::InvalidArgumentError("all faces have zero-length edges");

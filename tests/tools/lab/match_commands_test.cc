@@ -15,6 +15,8 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/tools/lab/lab_runner.h"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -48,15 +50,10 @@ class MatchCommandsTest : public ::testing::Test {
   // stderr goes to a file rather than the pipe so that the messages of failures can be checked too.
   static RunResult Run(const std::string& args) {
     const fs::path err = *dir_ / "stderr.txt";
-    const std::string command = std::string(MESHAE_LAB_BINARY) + " " + args + " 2>" + err.string();
+    const meshae::testing::LabRunResult run = meshae::testing::RunLabBinary(args, "2>" + err.string());
     RunResult result;
-    FILE* pipe = popen(command.c_str(), "r");
-    if (!pipe) return result;
-    char buffer[4096];
-    size_t n;
-    while ((n = fread(buffer, 1, sizeof(buffer), pipe)) > 0) result.output.append(buffer, n);
-    const int status = pclose(pipe);
-    result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    result.exit_code = run.exit_code;
+    result.output = run.output;
     result.errors = ReadAll(err);
     return result;
   }

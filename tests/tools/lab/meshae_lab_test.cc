@@ -10,27 +10,15 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/tools/lab/lab_runner.h"
+
 namespace {
 
 namespace fs = std::filesystem;
 
-struct RunResult {
-  int exit_code = -1;
-  std::string output;  // stdout only
-};
+using RunResult = meshae::testing::LabRunResult;
 
-RunResult RunLab(const std::string& args) {
-  const std::string command = std::string(MESHAE_LAB_BINARY) + " " + args + " 2>/dev/null";
-  RunResult result;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return result;
-  char buffer[4096];
-  size_t n;
-  while ((n = fread(buffer, 1, sizeof(buffer), pipe)) > 0) result.output.append(buffer, n);
-  const int status = pclose(pipe);
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return result;
-}
+RunResult RunLab(const std::string& args) { return meshae::testing::RunLabBinary(args, "2>/dev/null"); }
 
 class MeshaeLabTest : public ::testing::Test {
  protected:
