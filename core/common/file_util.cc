@@ -6,10 +6,14 @@
 
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <random>
+#include <system_error>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "spdlog/spdlog.h"
 
 namespace meshae {
 namespace {
@@ -20,6 +24,67 @@ absl::Status ErrnoStatus(const std::string& what, const std::string& path) {
   if (err == ENOENT) return absl::NotFoundError(message);
   if (err == EACCES || err == EPERM) return absl::PermissionDeniedError(message);
   return absl::InternalError(message);
+}
+
+absl::Status FilesystemStatus(const std::string& what, const std::string& path, const std::error_code& ec) {
+  const std::string message = absl::StrCat(what, " ", path, ": ", ec.message());
+  if (ec == std::errc::no_such_file_or_directory) return absl::NotFoundError(message);
+  if (ec == std::errc::permission_denied || ec == std::errc::operation_not_permitted) {
+    return absl::PermissionDeniedError(message);
+  }
+  return absl::InternalError(message);
+}
+
+// "a/b/" and "a/b" name the same directory, but appending a suffix must go to "b", not inside it.
+std::string WithoutTrailingSlashes(const std::string& path) {
+  std::string p = path;
+  while (p.size() > 1 && p.back() == '/') p.pop_back();
+  return p;
+}
+
+std::string ParentOf(const std::string& path) {
+  const std::string parent = std::filesystem::path(path).parent_path().string();
+  return parent.empty() ? "." : parent;
+}
+
+std::string RandomSuffix() {
+  std::random_device rd;
+  return absl::StrFormat("%08x%08x", rd(), rd());
+}
+
+// Flushes a file's data, or a directory's entries, to stable storage.
+absl::Status FsyncPath(const std::string& path, bool directory) {
+  const int fd = ::open(path.c_str(), (directory ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
+  if (fd < 0) return ErrnoStatus("cannot open", path);
+  if (::fsync(fd) != 0) {
+    absl::Status s = ErrnoStatus("cannot fsync", path);
+    ::close(fd);
+    return s;
+  }
+  ::close(fd);
+  return absl::OkStatus();
+}
+
+// Every regular file and directory under `dir`, children before their directory, so that a directory's fsync
+// comes after its entries' contents are durable.
+absl::Status FsyncTree(const std::string& dir) {
+  std::error_code ec;
+  std::vector<std::string> dirs;
+  for (auto it = std::filesystem::recursive_directory_iterator(dir, ec);
+       !ec && it != std::filesystem::recursive_directory_iterator(); it.increment(ec)) {
+    const auto status = it->symlink_status(ec);
+    if (ec) break;
+    if (std::filesystem::is_regular_file(status)) {
+      if (absl::Status s = FsyncPath(it->path().string(), false); !s.ok()) return s;
+    } else if (std::filesystem::is_directory(status)) {
+      dirs.push_back(it->path().string());
+    }
+  }
+  if (ec) return FilesystemStatus("cannot list", dir, ec);
+  for (auto d = dirs.rbegin(); d != dirs.rend(); ++d) {
+    if (absl::Status s = FsyncPath(*d, true); !s.ok()) return s;
+  }
+  return FsyncPath(dir, true);
 }
 
 }  // namespace
@@ -85,6 +150,59 @@ absl::Status WriteFileAtomically(const std::string& path, std::string_view conte
     ::unlink(temp.c_str());
     return s;
   }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::string> MakeStagingDirectory(const std::string& final_dir) {
+  const std::string target = WithoutTrailingSlashes(final_dir);
+  const std::string parent = ParentOf(target);
+  struct stat st;
+  if (::stat(parent.c_str(), &st) != 0) return ErrnoStatus("parent directory does not exist:", parent);
+  if (!S_ISDIR(st.st_mode)) return absl::NotFoundError(absl::StrCat("parent ", parent, " is not a directory"));
+  // A collision needs the same pid and 64 random bits; retry a few times rather than reason about it.
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    const std::string staging = absl::StrFormat("%s.tmp-%d-%s", target, ::getpid(), RandomSuffix());
+    if (::mkdir(staging.c_str(), 0755) == 0) return staging;
+    if (errno != EEXIST) return ErrnoStatus("cannot create", staging);
+  }
+  return absl::InternalError(absl::StrCat("cannot find a free staging name next to ", target));
+}
+
+absl::Status PublishDirectory(const std::string& staging_dir, const std::string& final_dir) {
+  const std::string staging = WithoutTrailingSlashes(staging_dir);
+  const std::string target = WithoutTrailingSlashes(final_dir);
+  if (absl::Status s = FsyncTree(staging); !s.ok()) return s;
+  const std::string parent = ParentOf(target);
+
+  struct stat st;
+  const bool replacing = ::lstat(target.c_str(), &st) == 0;
+  std::string old;
+  if (replacing) {
+    old = absl::StrFormat("%s.old-%s", target, RandomSuffix());
+    if (::rename(target.c_str(), old.c_str()) != 0) return ErrnoStatus("cannot move aside", target);
+  }
+  if (::rename(staging.c_str(), target.c_str()) != 0) {
+    absl::Status s = ErrnoStatus(absl::StrCat("cannot rename ", staging, " to"), target);
+    if (replacing && ::rename(old.c_str(), target.c_str()) != 0) {
+      return absl::DataLossError(absl::StrCat(s.message(), "; and the previous contents could not be put back from ",
+                                              old, ": ", std::strerror(errno)));
+    }
+    return s;
+  }
+  if (absl::Status s = FsyncPath(parent, true); !s.ok()) return s;
+  if (replacing) {
+    // The new directory is durable; a leftover old one only wastes space, so it does not fail the publish.
+    if (absl::Status s = RemoveDirectoryRecursively(old); !s.ok()) {
+      spdlog::warn("published {} but could not remove the previous version {}: {}", target, old, std::string(s.message()));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RemoveDirectoryRecursively(const std::string& path) {
+  std::error_code ec;
+  std::filesystem::remove_all(path, ec);
+  if (ec && ec != std::errc::no_such_file_or_directory) return FilesystemStatus("cannot remove", path, ec);
   return absl::OkStatus();
 }
 

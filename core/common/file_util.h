@@ -1,5 +1,6 @@
 // Whole-file reads with a size cap, and atomic writes (temporary file in the same directory, fsync, rename), so
-// that readers never observe a half-written file.
+// that readers never observe a half-written file. The directory helpers do the same for a whole directory
+// (a saved basis, a model version): build it complete in a staging sibling, then publish it with one rename.
 #pragma once
 
 #include <cstdint>
@@ -15,5 +16,26 @@ namespace meshae {
 absl::StatusOr<std::string> ReadFileToString(const std::string& path, int64_t max_bytes = int64_t{1} << 31);
 
 absl::Status WriteFileAtomically(const std::string& path, std::string_view contents);
+
+// Creates a new, empty, uniquely named sibling of `final_dir`, "<final_dir>.tmp-<pid>-<random>", to be filled
+// and then handed to PublishDirectory. A sibling (not a system temp dir) so that the final rename stays on one
+// file system and is atomic. NotFound naming the parent when final_dir's parent directory does not exist.
+// `final_dir` itself need not exist. Trailing slashes are ignored.
+absl::StatusOr<std::string> MakeStagingDirectory(const std::string& final_dir);
+
+// Makes the complete directory `staging_dir` visible as `final_dir`: fsyncs every regular file under
+// staging_dir (recursively) and every directory under it, then renames it onto final_dir and fsyncs the parent,
+// so that after a crash final_dir is either the old contents or the whole new one, never a mix.
+// staging_dir should be a sibling of final_dir (MakeStagingDirectory), since rename does not cross file systems.
+// An existing final_dir is replaced: it is first renamed to a sibling "<final_dir>.old-<random>", the staging
+// directory is renamed in, and the old one is then removed; if the second rename fails the old one is put back.
+// Callers decide whether replacing is allowed; this function replaces whatever is there. Between the two
+// renames final_dir briefly does not exist: readers must treat NotFound as "retry", not as corruption.
+// On error, staging_dir is left for the caller to remove.
+absl::Status PublishDirectory(const std::string& staging_dir, const std::string& final_dir);
+
+// Removes `path` and everything under it (it does not follow symlinks out of the tree). OK when `path` does
+// not exist, so cleanup code can call it unconditionally.
+absl::Status RemoveDirectoryRecursively(const std::string& path);
 
 }  // namespace meshae

@@ -3,6 +3,8 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/string_view.h"
 
 #define MESHAE_CONCAT_INNER(a, b) a##b
 #define MESHAE_CONCAT(a, b) MESHAE_CONCAT_INNER(a, b)
@@ -21,3 +23,14 @@
   auto tmp = (expr);                                 \
   if (!tmp.ok()) return std::move(tmp).status();     \
   lhs = std::move(tmp).value()
+
+namespace meshae {
+
+// The same status with "context: " before its message (the code is kept), so that an error deep in a pipeline
+// names the shape or file it concerns.
+inline absl::Status Annotate(const absl::Status& status, absl::string_view context) {
+  if (status.ok()) return status;
+  return absl::Status(status.code(), absl::StrCat(context, ": ", status.message()));
+}
+
+}  // namespace meshae

@@ -88,25 +88,26 @@ absl::StatusOr<VertexMatrix> ReadRestPositions(const std::string& path, int64_t 
   return rest;
 }
 
-absl::StatusOr<std::vector<int>> DenseFromVts(const Dataset& dataset, int template_shape, int shape,
-                                              const TriMesh& template_mesh, const TriMesh& shape_mesh,
+absl::StatusOr<std::vector<int>> DenseFromVts(const Dataset& dataset, int from, int to,
+                                              const TriMesh& from_mesh, const TriMesh& to_mesh,
                                               const GroundTruthOptions& options) {
-  MESHAE_ASSIGN_OR_RETURN(const std::vector<int> template_rows,
-                          ShapeVts(dataset, template_shape, template_mesh.num_vertices(), options));
-  MESHAE_ASSIGN_OR_RETURN(const std::vector<int> shape_rows,
-                          ShapeVts(dataset, shape, shape_mesh.num_vertices(), options));
-  MESHAE_RETURN_IF_ERROR(CheckSameRows(dataset, template_shape, template_rows, shape, shape_rows));
-  if (template_rows.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat(dataset.shapes[template_shape].vts_path, " lists no vertex"));
+  MESHAE_ASSIGN_OR_RETURN(const std::vector<int> from_rows,
+                          ShapeVts(dataset, from, from_mesh.num_vertices(), options));
+  MESHAE_ASSIGN_OR_RETURN(const std::vector<int> to_rows,
+                          ShapeVts(dataset, to, to_mesh.num_vertices(), options));
+  MESHAE_RETURN_IF_ERROR(CheckSameRows(dataset, from, from_rows, to, to_rows));
+  if (from_rows.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(dataset.shapes[from].vts_path, " lists no vertex"));
   }
 
+  // (Written for from = the template, the usual case; nothing below depends on it.)
   // row_of[v]: the first row listing template vertex v, or -1. Several rows can name one vertex (each row is the
   // vertex nearest to a point of the original template, and two points can share a nearest vertex); the first
   // keeps the choice deterministic, and any of them is a correct correspondence to within that spacing.
-  const int64_t nt = template_mesh.num_vertices();
+  const int64_t nt = from_mesh.num_vertices();
   std::vector<int> row_of(nt, -1);
-  for (size_t k = 0; k < template_rows.size(); ++k) {
-    if (row_of[template_rows[k]] < 0) row_of[template_rows[k]] = static_cast<int>(k);
+  for (size_t k = 0; k < from_rows.size(); ++k) {
+    if (row_of[from_rows[k]] < 0) row_of[from_rows[k]] = static_cast<int>(k);
   }
 
   // Unlisted template vertices take the row of the nearest listed template vertex, nearest in 3D on the template.
@@ -118,26 +119,26 @@ absl::StatusOr<std::vector<int>> DenseFromVts(const Dataset& dataset, int templa
   std::vector<int> listed, unlisted;
   for (int64_t v = 0; v < nt; ++v) (row_of[v] >= 0 ? listed : unlisted).push_back(static_cast<int>(v));
   VertexMatrix listed_points(static_cast<int64_t>(listed.size()), 3), unlisted_points(unlisted.size(), 3);
-  for (size_t i = 0; i < listed.size(); ++i) listed_points.row(i) = template_mesh.V.row(listed[i]);
-  for (size_t i = 0; i < unlisted.size(); ++i) unlisted_points.row(i) = template_mesh.V.row(unlisted[i]);
+  for (size_t i = 0; i < listed.size(); ++i) listed_points.row(i) = from_mesh.V.row(listed[i]);
+  for (size_t i = 0; i < unlisted.size(); ++i) unlisted_points.row(i) = from_mesh.V.row(unlisted[i]);
   const std::vector<int> nearest = NearestRows(unlisted_points, listed_points);
   for (size_t i = 0; i < unlisted.size(); ++i) row_of[unlisted[i]] = row_of[listed[nearest[i]]];
 
-  std::vector<int> template_to_shape(nt);
-  for (int64_t v = 0; v < nt; ++v) template_to_shape[v] = shape_rows[row_of[v]];
-  return template_to_shape;
+  std::vector<int> from_to_to(nt);
+  for (int64_t v = 0; v < nt; ++v) from_to_to[v] = to_rows[row_of[v]];
+  return from_to_to;
 }
 
-absl::StatusOr<std::vector<int>> DenseFromCanonical(const Dataset& dataset, int template_shape, int shape,
-                                                    const TriMesh& template_mesh, const TriMesh& shape_mesh,
+absl::StatusOr<std::vector<int>> DenseFromCanonical(const Dataset& dataset, int from, int to,
+                                                    const TriMesh& from_mesh, const TriMesh& to_mesh,
                                                     const GroundTruthOptions& options) {
-  MESHAE_ASSIGN_OR_RETURN(const VertexMatrix template_rest,
-                          ReadRestPositions(dataset.shapes[template_shape].canonical_path,
-                                            template_mesh.num_vertices(), options.max_canonical_bytes));
-  MESHAE_ASSIGN_OR_RETURN(const VertexMatrix shape_rest,
-                          ReadRestPositions(dataset.shapes[shape].canonical_path, shape_mesh.num_vertices(),
+  MESHAE_ASSIGN_OR_RETURN(const VertexMatrix from_rest,
+                          ReadRestPositions(dataset.shapes[from].canonical_path,
+                                            from_mesh.num_vertices(), options.max_canonical_bytes));
+  MESHAE_ASSIGN_OR_RETURN(const VertexMatrix to_rest,
+                          ReadRestPositions(dataset.shapes[to].canonical_path, to_mesh.num_vertices(),
                                             options.max_canonical_bytes));
-  return NearestRows(template_rest, shape_rest);
+  return NearestRows(from_rest, to_rest);
 }
 
 }  // namespace
@@ -192,6 +193,38 @@ absl::StatusOr<std::vector<int>> ReadVtsRows(const std::string& path, int index_
   return rows;
 }
 
+absl::StatusOr<std::vector<int>> DenseGroundTruthMap(const Dataset& dataset, int from, int to,
+                                                     const TriMesh& from_mesh, const TriMesh& to_mesh,
+                                                     const GroundTruthOptions& options) {
+  MESHAE_RETURN_IF_ERROR(CheckShape(dataset, from));
+  MESHAE_RETURN_IF_ERROR(CheckShape(dataset, to));
+  if (dataset.ground_truth == GroundTruthKind::kNone) return NoGroundTruth(dataset);
+  if (dataset.shapes[from].category != dataset.shapes[to].category) {
+    return absl::InvalidArgumentError(absl::StrCat("no ground truth across categories: '", dataset.shapes[from].name,
+                                                   "' is ", dataset.shapes[from].category, ", '",
+                                                   dataset.shapes[to].name, "' is ", dataset.shapes[to].category));
+  }
+  // A shape's map to itself is exactly the identity. The vts extension below would instead send an unlisted
+  // vertex to its nearest listed neighbour, right for other shapes but a needless error on the shape itself.
+  const bool identity = from == to || dataset.ground_truth == GroundTruthKind::kIdentity;
+  if (identity) {
+    MESHAE_RETURN_IF_ERROR(CheckSameVertexCount(dataset, from, from_mesh.num_vertices(), to, to_mesh.num_vertices()));
+    std::vector<int> map(from_mesh.num_vertices());
+    std::iota(map.begin(), map.end(), 0);
+    return map;
+  }
+  switch (dataset.ground_truth) {
+    case GroundTruthKind::kVtsRows:
+      return DenseFromVts(dataset, from, to, from_mesh, to_mesh, options);
+    case GroundTruthKind::kCanonical:
+      return DenseFromCanonical(dataset, from, to, from_mesh, to_mesh, options);
+    case GroundTruthKind::kNone:
+    case GroundTruthKind::kIdentity:
+      break;
+  }
+  return absl::InternalError("unknown ground-truth kind");
+}
+
 absl::StatusOr<TemplateToShapeMap> DenseTemplateToShapeMap(const Dataset& dataset, int shape,
                                                            const TriMesh& template_mesh, const TriMesh& shape_mesh,
                                                            const GroundTruthOptions& options) {
@@ -199,37 +232,9 @@ absl::StatusOr<TemplateToShapeMap> DenseTemplateToShapeMap(const Dataset& datase
   TemplateToShapeMap map;
   map.template_shape = dataset.TemplateOf(shape);
   map.shape = shape;
-  if (dataset.ground_truth == GroundTruthKind::kNone) return NoGroundTruth(dataset);
-  // The template's map to itself is exactly the identity. The vts extension below would instead send an unlisted
-  // vertex to its nearest listed neighbour, right for other shapes but a needless error on the template itself.
-  if (shape == map.template_shape) {
-    MESHAE_RETURN_IF_ERROR(CheckSameVertexCount(dataset, map.template_shape, template_mesh.num_vertices(), shape,
-                                                shape_mesh.num_vertices()));
-    map.template_to_shape.resize(template_mesh.num_vertices());
-    std::iota(map.template_to_shape.begin(), map.template_to_shape.end(), 0);
-    return map;
-  }
-  switch (dataset.ground_truth) {
-    case GroundTruthKind::kNone:
-      return NoGroundTruth(dataset);
-    case GroundTruthKind::kIdentity:
-      MESHAE_RETURN_IF_ERROR(CheckSameVertexCount(dataset, map.template_shape, template_mesh.num_vertices(), shape,
-                                                  shape_mesh.num_vertices()));
-      map.template_to_shape.resize(template_mesh.num_vertices());
-      std::iota(map.template_to_shape.begin(), map.template_to_shape.end(), 0);
-      return map;
-    case GroundTruthKind::kVtsRows: {
-      MESHAE_ASSIGN_OR_RETURN(map.template_to_shape, DenseFromVts(dataset, map.template_shape, shape, template_mesh,
-                                                                  shape_mesh, options));
-      return map;
-    }
-    case GroundTruthKind::kCanonical: {
-      MESHAE_ASSIGN_OR_RETURN(map.template_to_shape, DenseFromCanonical(dataset, map.template_shape, shape,
-                                                                        template_mesh, shape_mesh, options));
-      return map;
-    }
-  }
-  return absl::InternalError("unknown ground-truth kind");
+  MESHAE_ASSIGN_OR_RETURN(map.template_to_shape,
+                          DenseGroundTruthMap(dataset, map.template_shape, shape, template_mesh, shape_mesh, options));
+  return map;
 }
 
 absl::StatusOr<TemplateToShapeMap> DenseTemplateToShapeMap(const Dataset& dataset, int shape,

@@ -43,6 +43,15 @@ struct TemplateToShapeMap {
 absl::StatusOr<TemplateToShapeMap> DenseTemplateToShapeMap(const Dataset& dataset, int shape,
                                                            const TriMesh& template_mesh, const TriMesh& shape_mesh,
                                                            const GroundTruthOptions& options = {});
+// The dense pull-back between any two shapes of one category: the result has length #V_from and result[v] is the
+// vertex of `to` that vertex v of `from` corresponds to (for an edge i -> j of a map network, T_ji is
+// DenseGroundTruthMap(from = j, to = i)). DenseTemplateToShapeMap is this with from = the template; unlisted
+// vertices of `from` are extended from their nearest listed neighbour in the same way. InvalidArgument for shapes
+// of different categories; otherwise the errors of DenseTemplateToShapeMap.
+absl::StatusOr<std::vector<int>> DenseGroundTruthMap(const Dataset& dataset, int from, int to,
+                                                     const TriMesh& from_mesh, const TriMesh& to_mesh,
+                                                     const GroundTruthOptions& options = {});
+
 // The same, reading the two meshes.
 absl::StatusOr<TemplateToShapeMap> DenseTemplateToShapeMap(const Dataset& dataset, int shape,
                                                            const GroundTruthOptions& options = {});

@@ -22,11 +22,16 @@
 #include "core/fmap/axiomatic_matching.h"
 
 #include <algorithm>
+#include <limits>
+#include <cmath>
 #include <utility>
+
+#include <Eigen/QR>
 
 #include "absl/strings/str_cat.h"
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
+#include "core/fmap/map_conversion.h"
 #include "core/fmap/orientation.h"
 #include "core/fmap/sampling.h"
 
@@ -67,38 +72,97 @@ std::vector<int> SpreadColumns(int available, int wanted) {
   return cols;
 }
 
-// The descriptor fit with the orientation term (see the header).
-absl::StatusOr<Eigen::MatrixXd> OrientedDescriptorFit(const TriMesh& source, const MeshOperators& source_ops,
-                                                      const Eigen::MatrixXd& source_wks, const TriMesh& target,
-                                                      const MeshOperators& target_ops,
-                                                      const Eigen::MatrixXd& target_wks,
-                                                      const AxiomaticMatchOptions& options) {
+// What the descriptor fits share: the WKS coefficients and, when the orientation term is used, the operators.
+struct FitProblem {
+  Eigen::MatrixXd A, B;          // k by d, source and target WKS coefficients
+  OperatorCommutativityTerm term;  // weight 0; operators empty when no orientation term is used
+  double operator_norm = 0;      // mean over the two shapes of sum_i ||O_i||^2
+};
+
+absl::StatusOr<FitProblem> MakeFitProblem(const TriMesh& source, const MeshOperators& source_ops,
+                                          const Eigen::MatrixXd& source_wks, const TriMesh& target,
+                                          const MeshOperators& target_ops, const Eigen::MatrixXd& target_wks,
+                                          const AxiomaticMatchOptions& options, bool with_orientation) {
   const int k = options.k_descriptor_fit;
+  FitProblem problem;
+  MESHAE_ASSIGN_OR_RETURN(problem.A, ProjectOntoBasis(source_ops.evecs, source_ops.mass, source_wks, k));
+  MESHAE_ASSIGN_OR_RETURN(problem.B, ProjectOntoBasis(target_ops.evecs, target_ops.mass, target_wks, k));
+  if (!with_orientation) return problem;
   if (options.orientation_descriptors < 1) {
     return absl::InvalidArgumentError(absl::StrCat("MatchAxiomatic: orientation_descriptors must be >= 1, got ",
                                                    options.orientation_descriptors));
   }
-  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd A, ProjectOntoBasis(source_ops.evecs, source_ops.mass, source_wks, k));
-  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd B, ProjectOntoBasis(target_ops.evecs, target_ops.mass, target_wks, k));
   const std::vector<int> cols = SpreadColumns(static_cast<int>(source_wks.cols()), options.orientation_descriptors);
-  OperatorCommutativityTerm term;
-  MESHAE_ASSIGN_OR_RETURN(term.source_operators,
+  MESHAE_ASSIGN_OR_RETURN(problem.term.source_operators,
                           OrientationOperators(source, source_ops.evecs.leftCols(k), source_wks(Eigen::all, cols)));
-  MESHAE_ASSIGN_OR_RETURN(term.target_operators,
+  MESHAE_ASSIGN_OR_RETURN(problem.term.target_operators,
                           OrientationOperators(target, target_ops.evecs.leftCols(k), target_wks(Eigen::all, cols)));
+  for (size_t i = 0; i < cols.size(); ++i) {
+    problem.operator_norm +=
+        0.5 * (problem.term.source_operators[i].squaredNorm() + problem.term.target_operators[i].squaredNorm());
+  }
+  if (!(problem.operator_norm > 0) || !std::isfinite(problem.operator_norm)) {
+    // Constant descriptors have no gradient, so there is no orientation information to add.
+    problem.term.source_operators.clear();
+    problem.term.target_operators.clear();
+    problem.operator_norm = 0;
+  }
+  return problem;
+}
+
+// The descriptor fit at one orientation weight (0 or no operators: the plain per-row solve).
+absl::StatusOr<Eigen::MatrixXd> FitAtWeight(const FitProblem& problem, const MeshOperators& source_ops,
+                                            const MeshOperators& target_ops, double weight,
+                                            const AxiomaticMatchOptions& options) {
+  const int k = options.k_descriptor_fit;
+  if (weight == 0 || problem.term.source_operators.empty()) {
+    return SolveFunctionalMap(problem.A, problem.B, source_ops.evals.head(k), target_ops.evals.head(k),
+                              options.solve);
+  }
+  OperatorCommutativityTerm term = problem.term;
   // Scale-free weight: relative to the descriptor term's size, so that neither the number nor the magnitude of
   // the descriptors (nor the mesh scale, which the gradients carry) changes what a given weight means.
-  double operator_norm = 0;
-  for (size_t i = 0; i < cols.size(); ++i) {
-    operator_norm += 0.5 * (term.source_operators[i].squaredNorm() + term.target_operators[i].squaredNorm());
+  term.weight = weight * problem.A.squaredNorm() / problem.operator_norm;
+  return SolveFunctionalMapWithOperators(problem.A, problem.B, source_ops.evals.head(k), target_ops.evals.head(k),
+                                         term, options.solve);
+}
+
+// MatchQuality of the functional map C (k square) induced by a point map.
+MatchQuality Quality(const Eigen::MatrixXd& C, const FitProblem& problem) {
+  MatchQuality q;
+  const double b = problem.B.squaredNorm();
+  q.descriptor_residual = b > 0 ? (C * problem.A - problem.B).squaredNorm() / b : 0;
+  double residual = 0, scale = 0;
+  for (size_t i = 0; i < problem.term.source_operators.size(); ++i) {
+    const Eigen::MatrixXd left = C * problem.term.source_operators[i];
+    const Eigen::MatrixXd right = problem.term.target_operators[i] * C;
+    residual += (left - right).squaredNorm();
+    scale += left.squaredNorm() + right.squaredNorm();
   }
-  if (!(operator_norm > 0) || !std::isfinite(operator_norm)) {
-    // Constant descriptors have no gradient, so there is no orientation information to add.
-    return SolveFunctionalMap(A, B, source_ops.evals.head(k), target_ops.evals.head(k), options.solve);
+  q.orientation_residual = scale > 0 ? residual / scale : 0;
+  const Eigen::MatrixXd gram = C.transpose() * C - Eigen::MatrixXd::Identity(C.cols(), C.cols());
+  q.orthogonality_error = gram.norm() / std::sqrt(static_cast<double>(C.cols()));
+  return q;
+}
+
+// The functional map (k square) of the p2p map that a functional map C (k square) induces: what the fit would
+// become after one refinement step, so that candidates are compared as maps, not as unconstrained matrices.
+absl::StatusOr<Eigen::MatrixXd> InducedMap(const Eigen::MatrixXd& C, const MeshOperators& source_ops,
+                                           const MeshOperators& target_ops, const ZoomOutSamples& samples) {
+  const int k = static_cast<int>(C.rows());
+  if (!samples.source.empty()) {
+    // On the samples: the NN search over every vertex would cost as much as the fit itself.
+    const Eigen::MatrixXd source_rows = source_ops.evecs(samples.source, Eigen::seqN(0, k));
+    const Eigen::MatrixXd target_rows = target_ops.evecs(samples.target, Eigen::seqN(0, k));
+    MESHAE_ASSIGN_OR_RETURN(const std::vector<int> sample_map, PointMapFromFunctionalMap(C, source_rows, target_rows));
+    // C = Phi_t(samples)^+ Phi_s(mapped samples) by least squares: the sampled analogue of Phi_t^T M_t Phi_s[T].
+    Eigen::MatrixXd mapped(static_cast<int64_t>(sample_map.size()), k);
+    for (size_t i = 0; i < sample_map.size(); ++i) mapped.row(i) = source_rows.row(sample_map[i]);
+    return Eigen::MatrixXd(target_rows.colPivHouseholderQr().solve(mapped));
   }
-  term.weight = options.orientation_weight * A.squaredNorm() / operator_norm;
-  return SolveFunctionalMapWithOperators(A, B, source_ops.evals.head(k), target_ops.evals.head(k), term,
-                                         options.solve);
+  MESHAE_ASSIGN_OR_RETURN(const std::vector<int> map,
+                          PointMapFromFunctionalMap(C, source_ops.evecs.leftCols(k), target_ops.evecs.leftCols(k)));
+  return FunctionalMapFromPointMap(map, source_ops.evecs, target_ops.evecs, target_ops.mass, k, k);
 }
 
 }  // namespace
@@ -110,9 +174,16 @@ absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const TriMesh& source, const MeshO
     return absl::InvalidArgumentError(absl::StrCat("MatchAxiomatic: need 1 <= k_descriptor_fit <= zoomout.k_end, got ",
                                                    options.k_descriptor_fit, " and ", options.zoomout.k_end));
   }
-  if (!(options.orientation_weight >= 0)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("MatchAxiomatic: orientation_weight must be >= 0, got ", options.orientation_weight));
+  std::vector<double> weights = {options.orientation_weight};
+  if (options.orientation_weight > 0) {
+    for (double w : options.extra_orientation_weights) {
+      if (std::find(weights.begin(), weights.end(), w) == weights.end()) weights.push_back(w);
+    }
+  }
+  for (double w : weights) {
+    if (!(w >= 0) || !std::isfinite(w)) {
+      return absl::InvalidArgumentError(absl::StrCat("MatchAxiomatic: orientation weights must be >= 0, got ", w));
+    }
   }
   if (options.zoomout_samples < 0) {
     return absl::InvalidArgumentError(
@@ -127,32 +198,63 @@ absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const TriMesh& source, const MeshO
                           WaveKernelSignature(source_ops.evals, source_ops.evecs, source_ops.mass, options.wks));
   MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd target_wks,
                           WaveKernelSignature(target_ops.evals, target_ops.evecs, target_ops.mass, options.wks));
-  const int k = options.k_descriptor_fit;
-  if (options.orientation_weight == 0) {
-    MESHAE_ASSIGN_OR_RETURN(match.C_initial_source_to_target,
-                            FunctionalMapFromDescriptors(source_ops, source_wks, target_ops, target_wks, k, k,
-                                                         options.solve));
-  } else {
-    MESHAE_ASSIGN_OR_RETURN(match.C_initial_source_to_target,
-                            OrientedDescriptorFit(source, source_ops, source_wks, target, target_ops, target_wks,
-                                                  options));
-  }
-  match.seconds.fmap = watch.Lap();
-
-  ZoomOutOptions zoomout = options.zoomout;
-  zoomout.k_start = k;
+  MESHAE_ASSIGN_OR_RETURN(const FitProblem problem,
+                          MakeFitProblem(source, source_ops, source_wks, target, target_ops, target_wks, options,
+                                         options.orientation_weight > 0));
   ZoomOutSamples samples;
   if (options.zoomout_samples > 0) {
     MESHAE_ASSIGN_OR_RETURN(samples.source, FarthestPointSampling(source.V, options.zoomout_samples));
     MESHAE_ASSIGN_OR_RETURN(samples.target, FarthestPointSampling(target.V, options.zoomout_samples));
   }
+  double best_score = std::numeric_limits<double>::infinity();
+  for (double w : weights) {
+    MESHAE_ASSIGN_OR_RETURN(Eigen::MatrixXd C, FitAtWeight(problem, source_ops, target_ops, w, options));
+    if (weights.size() == 1) {  // nothing to choose between
+      match.C_initial_source_to_target = std::move(C);
+      match.chosen_orientation_weight = w;
+      break;
+    }
+    MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd induced, InducedMap(C, source_ops, target_ops, samples));
+    const double score = Quality(induced, problem).selection_score();
+    match.candidate_scores.push_back(score);
+    if (score < best_score) {
+      best_score = score;
+      match.C_initial_source_to_target = std::move(C);
+      match.chosen_orientation_weight = w;
+    }
+  }
+  match.seconds.fmap = watch.Lap();
+
+  ZoomOutOptions zoomout = options.zoomout;
+  zoomout.k_start = options.k_descriptor_fit;
   MESHAE_ASSIGN_OR_RETURN(ZoomOutResult refined,
                           ZoomOut(match.C_initial_source_to_target, source_ops.evecs, target_ops.evecs,
                                   target_ops.mass, zoomout, samples));
   match.target_to_source = std::move(refined.target_to_source);
   match.C_source_to_target = std::move(refined.C_source_to_target);
+  const int k = options.k_descriptor_fit;
+  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd final_at_fit,
+                          FunctionalMapFromPointMap(match.target_to_source, source_ops.evecs, target_ops.evecs,
+                                                    target_ops.mass, k, k));
+  match.quality = Quality(final_at_fit, problem);
   match.seconds.zoomout = watch.Lap();
   return match;
+}
+
+AxiomaticMatchOptions RecommendedAxiomaticMatchOptions() {
+  AxiomaticMatchOptions options;
+  options.orientation_weight = kRecommendedOrientationWeight;
+  options.extra_orientation_weights = {0.5, 2.0};
+  options.zoomout_samples = 500;
+  return options;
+}
+
+MeshOperatorOptions MatchingOperatorOptions(const AxiomaticMatchOptions& options, int threads) {
+  MeshOperatorOptions ops;
+  ops.k_eig = std::max(128, options.zoomout.k_end);
+  ops.eigensolver.threads = threads;
+  ops.compute_gradients = options.orientation_weight > 0;
+  return ops;
 }
 
 }  // namespace meshae

@@ -28,6 +28,22 @@ struct AxiomaticMatchOptions {
   int orientation_descriptors = 25;
   ZoomOutOptions zoomout;         // k_start is overridden by k_descriptor_fit
   int zoomout_samples = 0;        // > 0: sampled ZoomOut with this many farthest points per shape; 0: exact
+  // More orientation weights to fit besides orientation_weight (when that is > 0): every weight gives a
+  // candidate fit, each candidate is scored (MatchQuality::selection_score of the p2p map it induces at
+  // k_descriptor_fit) and only the best is refined by ZoomOut. Different weights fail on different pairs (a
+  // small weight lets a strong descriptor mismatch win, a large one outweighs the descriptors), so the
+  // choice among a few costs one extra fit each (~0.1-0.3 s) instead of extra ZoomOut runs.
+  std::vector<double> extra_orientation_weights;
+};
+
+// How well a point map agrees with the two shapes' descriptors and orientations, measured on the functional
+// map C (k_descriptor_fit square) it induces: lower is better, 0 for a map that preserves both exactly.
+struct MatchQuality {
+  double descriptor_residual = 0;   // ||C A - B||^2 / ||B||^2 (A, B: WKS coefficients)
+  double orientation_residual = 0;  // sum_i ||C O_i^s - O_i^t C||^2 / sum_i (||C O_i^s||^2 + ||O_i^t C||^2):
+                                    // ~0 orientation-preserving, ~2 for a mirror image; 0 when not computed
+  double orthogonality_error = 0;   // ||C^T C - I||_F / sqrt(k): a near-isometry has C near orthogonal
+  double selection_score() const { return descriptor_residual + orientation_residual; }
 };
 
 struct AxiomaticMatchTimings {
@@ -39,6 +55,10 @@ struct AxiomaticMatch {
   std::vector<int> target_to_source;   // #V_target: the source vertex of each target vertex
   Eigen::MatrixXd C_source_to_target;  // k_end by k_end
   Eigen::MatrixXd C_initial_source_to_target;  // the descriptor fit, k_descriptor_fit square
+  double chosen_orientation_weight = 0;        // the candidate weight that won (orientation_weight if only one)
+  std::vector<double> candidate_scores;        // selection_score of each candidate, in the order tried
+  // Of the final map, at k_descriptor_fit: the service's match quality score.
+  MatchQuality quality;
   AxiomaticMatchTimings seconds;
 };
 
@@ -52,6 +72,17 @@ struct AxiomaticMatch {
 // term fixes the left-right flips of plain WKS; at 0.2 and above it starts to outweigh the descriptors and
 // makes its own mistakes.
 inline constexpr double kRecommendedOrientationWeight = 0.05;
+
+// The matching meshae uses wherever the caller does not choose (meshae-lab, the server, basis building): the
+// orientation-aware fit at kRecommendedOrientationWeight, 0.5 and 2 (scored, the best refined; on the 300 FAUST_r
+// test pairs this takes the mean error from 8.03 with 0.05 alone to 5.00: docs/benchmarks.md) and ZoomOut on 500 farthest-point samples per shape
+// (exact ZoomOut costs ~10x more for a small gain; docs/benchmarks.md).
+AxiomaticMatchOptions RecommendedAxiomaticMatchOptions();
+
+// The operators MatchAxiomatic needs under `options`: enough eigenpairs for ZoomOut's end (at least the
+// pipeline's usual 128, so that the eigensolve is the one the rest of meshae caches), and tangent frames only
+// when the orientation term uses them (the gradients cost as much again as the Laplacian).
+MeshOperatorOptions MatchingOperatorOptions(const AxiomaticMatchOptions& options, int threads = 1);
 
 // Both meshes area-normalised, with operators of at least zoomout.k_end eigenpairs (frames/normals are needed
 // when orientation_weight > 0). InvalidArgument naming the problem for inconsistent inputs.

@@ -9,10 +9,12 @@
 
 #include <Eigen/CholmodSupport>
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <Eigen/SparseCholesky>
 #include <Spectra/SymEigsShiftSolver.h>
 
 #include "absl/strings/str_cat.h"
+#include "core/common/status_macros.h"
 
 namespace meshae {
 namespace {
@@ -206,6 +208,138 @@ absl::StatusOr<ConsistentLatentBasis> SolveConsistentLatentBasis(const MapNetwor
   return result;
 }
 
+namespace {
+
+// Sub-network of the shapes of one category (edges inside it only), with the local -> network index list.
+absl::StatusOr<MapNetwork> CategorySubnetwork(const MapNetwork& network, const std::vector<int>& shapes) {
+  std::vector<int> local(network.num_shapes(), -1);
+  for (size_t i = 0; i < shapes.size(); ++i) local[shapes[i]] = static_cast<int>(i);
+  std::vector<MapNetworkEdge> edges;
+  std::vector<Eigen::MatrixXd> maps;
+  for (size_t e = 0; e < network.edges().size(); ++e) {
+    const MapNetworkEdge& edge = network.edges()[e];
+    if (local[edge.source] >= 0 && local[edge.target] >= 0) {
+      edges.push_back({local[edge.source], local[edge.target]});
+      maps.push_back(network.map(static_cast<int>(e)));
+    }
+  }
+  return MapNetwork::FromFunctionalMaps(static_cast<int>(shapes.size()), std::move(edges), std::move(maps),
+                                        network.k());
+}
+
+// The rotation R (k by k, orthogonal) maximising trace(R^T M): U V^T for M = U S V^T.
+Eigen::MatrixXd ProcrustesRotation(const Eigen::MatrixXd& M) {
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  return svd.matrixU() * svd.matrixV().transpose();
+}
+
+}  // namespace
+
+absl::StatusOr<ConsistentLatentBasis> SolveCategoryAlignedLatentBasis(const MapNetwork& network,
+                                                                      const std::vector<int>& shape_categories,
+                                                                      const LatentBasisOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  const int n = network.num_shapes();
+  const int k = options.k1;
+  if (static_cast<int>(shape_categories.size()) != n) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(shape_categories.size(), " category ids for a network of ", n, " shapes"));
+  }
+  int num_categories = 0;
+  for (int c : shape_categories) {
+    if (c < 0) return absl::InvalidArgumentError(absl::StrCat("negative category id ", c));
+    num_categories = std::max(num_categories, c + 1);
+  }
+  if (num_categories <= 1) return SolveConsistentLatentBasis(network, options);
+  if (absl::Status s = network.CheckConnected(); !s.ok()) return s;
+
+  // 1. Each category on its own.
+  std::vector<std::vector<int>> members(num_categories);
+  for (int i = 0; i < n; ++i) members[shape_categories[i]].push_back(i);
+  ConsistentLatentBasis result;
+  result.Y.resize(n);
+  for (int c = 0; c < num_categories; ++c) {
+    if (members[c].empty()) return absl::InvalidArgumentError(absl::StrCat("category ", c, " has no shapes"));
+    MESHAE_ASSIGN_OR_RETURN(const MapNetwork sub, CategorySubnetwork(network, members[c]));
+    absl::StatusOr<ConsistentLatentBasis> clb = SolveConsistentLatentBasis(sub, options);
+    if (!clb.ok()) return Annotate(clb.status(), absl::StrCat("CLB of category ", c));
+    for (size_t i = 0; i < members[c].size(); ++i) result.Y[members[c][i]] = std::move(clb->Y[i]);
+    result.dense = result.dense || clb->dense;
+    result.operator_applications += clb->operator_applications;
+  }
+
+  // 2. Align the categories' first k2 columns (each category's k2 most consistent directions, the ones the CCLB
+  // keeps). For an edge a -> b between categories with rotations R_a, R_b (k2 by k2), the energy
+  // ||C_ab Y_a R_a - Y_b R_b||^2 (Y: first k2 columns) depends on R_b, R_a fixed, only through
+  // -2 trace(R_b^T Y_b^T C_ab Y_a R_a), and on R_a, R_b fixed, through -2 trace(R_a^T (C_ab Y_a)^T Y_b R_b): each
+  // category's best rotation with the others fixed is a Procrustes problem on the sum of those cross terms.
+  const int k2 = options.k2;
+  std::vector<Eigen::MatrixXd> rotation(num_categories, Eigen::MatrixXd::Identity(k2, k2));
+  auto cross_term = [&](int c, const std::vector<bool>& placed) {
+    Eigen::MatrixXd M = Eigen::MatrixXd::Zero(k2, k2);
+    for (size_t e = 0; e < network.edges().size(); ++e) {
+      const MapNetworkEdge& edge = network.edges()[e];
+      const int ca = shape_categories[edge.source], cb = shape_categories[edge.target];
+      if (ca == cb) continue;
+      const Eigen::MatrixXd& C = network.map(static_cast<int>(e));
+      const auto Ya = result.Y[edge.source].leftCols(k2);
+      const auto Yb = result.Y[edge.target].leftCols(k2);
+      if (cb == c && placed[ca]) {
+        M.noalias() += Yb.transpose() * C * Ya * rotation[ca];
+      } else if (ca == c && placed[cb]) {
+        M.noalias() += (C * Ya).transpose() * Yb * rotation[cb];
+      }
+    }
+    return M;
+  };
+  // Greedy placement (category 0 fixed, then the category most strongly linked to the placed ones), then sweeps.
+  std::vector<bool> placed(num_categories, false);
+  placed[0] = true;
+  for (int round = 1; round < num_categories; ++round) {
+    int best = -1;
+    double best_norm = -1;
+    Eigen::MatrixXd best_M;
+    for (int c = 0; c < num_categories; ++c) {
+      if (placed[c]) continue;
+      Eigen::MatrixXd M = cross_term(c, placed);
+      if (M.norm() > best_norm) {
+        best_norm = M.norm();
+        best = c;
+        best_M = std::move(M);
+      }
+    }
+    rotation[best] = ProcrustesRotation(best_M);
+    placed[best] = true;
+  }
+  constexpr int kSweeps = 10;
+  for (int sweep = 0; sweep < kSweeps; ++sweep) {
+    for (int c = 1; c < num_categories; ++c) rotation[c] = ProcrustesRotation(cross_term(c, placed));
+  }
+  // Rotating the first k2 columns keeps sum Y_i^T Y_i = n I (those columns are orthogonal to the rest within
+  // each category). The columns beyond k2 stay per category, unaligned: nothing downstream uses them.
+  Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(k, k);
+  for (int i = 0; i < n; ++i) {
+    result.Y[i].leftCols(k2) = result.Y[i].leftCols(k2) * rotation[shape_categories[i]];
+    gram.noalias() += result.Y[i].transpose() * result.Y[i];
+  }
+  // w_eigenvalues: the energy of each column under the whole W (Rayleigh quotients); the eigenvalues of W when
+  // the categories are perfectly consistent.
+  const SparseMatrix W = AssembleLatentBasisMatrix(network);
+  result.w_eigenvalues.resize(k);
+  for (int j = 0; j < k; ++j) {
+    Eigen::VectorXd y(static_cast<Eigen::Index>(n) * k);
+    for (int i = 0; i < n; ++i) y.segment(static_cast<Eigen::Index>(i) * k, k) = result.Y[i].col(j);
+    result.w_eigenvalues[j] = y.dot(W * y) / static_cast<double>(n);
+  }
+  result.constraint_error = (gram - n * Eigen::MatrixXd::Identity(k, k)).cwiseAbs().maxCoeff();
+  if (!(result.constraint_error <= options.constraint_tolerance * n)) {
+    return absl::InternalError(absl::StrCat("CLB constraint sum Y_i^T Y_i = n I violated by ",
+                                            result.constraint_error, " (n = ", n, ")"));
+  }
+  result.seconds = SecondsSince(start);
+  return result;
+}
+
 absl::StatusOr<CanonicalLatentBasis> SolveCanonicalLatentBasis(const ConsistentLatentBasis& clb,
                                                                const std::vector<Eigen::VectorXd>& shape_eigenvalues,
                                                                int k2) {
@@ -295,11 +429,13 @@ absl::StatusOr<double> LatentBasisConsistencyError(const MapNetwork& network,
   return total / static_cast<double>(network.edges().size());
 }
 
-absl::StatusOr<LatentBasis> ComputeLatentBasis(const MapNetwork& network,
-                                               const std::vector<Eigen::VectorXd>& shape_eigenvalues,
-                                               const LatentBasisOptions& options) {
+namespace {
+
+absl::StatusOr<LatentBasis> CanonicalFromConsistent(const MapNetwork& network,
+                                                    const std::vector<Eigen::VectorXd>& shape_eigenvalues,
+                                                    absl::StatusOr<ConsistentLatentBasis> clb,
+                                                    const LatentBasisOptions& options) {
   LatentBasis result;
-  absl::StatusOr<ConsistentLatentBasis> clb = SolveConsistentLatentBasis(network, options);
   if (!clb.ok()) return clb.status();
   result.clb = *std::move(clb);
   absl::StatusOr<CanonicalLatentBasis> cclb = SolveCanonicalLatentBasis(result.clb, shape_eigenvalues, options.k2);
@@ -309,6 +445,22 @@ absl::StatusOr<LatentBasis> ComputeLatentBasis(const MapNetwork& network,
   if (!error.ok()) return error.status();
   result.consistency_error = *error;
   return result;
+}
+
+}  // namespace
+
+absl::StatusOr<LatentBasis> ComputeLatentBasis(const MapNetwork& network,
+                                               const std::vector<Eigen::VectorXd>& shape_eigenvalues,
+                                               const LatentBasisOptions& options) {
+  return CanonicalFromConsistent(network, shape_eigenvalues, SolveConsistentLatentBasis(network, options), options);
+}
+
+absl::StatusOr<LatentBasis> ComputeLatentBasis(const MapNetwork& network,
+                                               const std::vector<Eigen::VectorXd>& shape_eigenvalues,
+                                               const std::vector<int>& shape_categories,
+                                               const LatentBasisOptions& options) {
+  return CanonicalFromConsistent(network, shape_eigenvalues,
+                                 SolveCategoryAlignedLatentBasis(network, shape_categories, options), options);
 }
 
 }  // namespace meshae

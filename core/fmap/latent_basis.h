@@ -56,6 +56,26 @@ struct ConsistentLatentBasis {
 absl::StatusOr<ConsistentLatentBasis> SolveConsistentLatentBasis(const MapNetwork& network,
                                                                  const LatentBasisOptions& options = {});
 
+// CLB of a network whose shapes fall into categories (one template each, linked to the other templates), made
+// robust to poor links between categories. The joint solve above picks the k1 directions of smallest W energy
+// over the whole network; when the template links are much worse than the maps inside a category (different
+// animals: non-isometric, matched without labels), the chosen span no longer contains each category's own most
+// consistent directions (measured on GALLOP horse + camel at k1 33 / k2 26: the horse's codec error rises from
+// 24.6 alone to 563 jointly; docs/benchmarks.md). Here instead:
+//   1. each category's CLB is solved on its own sub-network (sum over its shapes of Y_i^T Y_i = n_c I), so each
+//      category keeps its own k2 most consistent directions, exactly as if it were alone;
+//   2. the categories' first k2 columns are aligned by one k2 by k2 rotation each, chosen to minimise the W
+//      energy of the edges between categories (orthogonal Procrustes, then block-coordinate sweeps), so that a
+//      latent code means the same in every category as far as the links can tell.
+// Columns k2.. stay per category (the CCLB does not use them). The result satisfies sum_i Y_i^T Y_i = n I like
+// the joint one; with one category it is the joint solve. `shape_categories[i]`: category of shape i, ids in
+// [0, #categories); each category's shapes must be connected among themselves. w_eigenvalues: each column's
+// energy under the whole W (Rayleigh quotients). Errors as SolveConsistentLatentBasis's, plus InvalidArgument
+// for a category list of the wrong length or an empty category.
+absl::StatusOr<ConsistentLatentBasis> SolveCategoryAlignedLatentBasis(const MapNetwork& network,
+                                                                      const std::vector<int>& shape_categories,
+                                                                      const LatentBasisOptions& options = {});
+
 struct CanonicalLatentBasis {
   std::vector<Eigen::MatrixXd> Ytilde;  // per shape, k1 by k2
   Eigen::VectorXd limit_eigenvalues;    // k2, nu / n ascending, the first set to 0
@@ -89,6 +109,11 @@ struct LatentBasis {
 };
 absl::StatusOr<LatentBasis> ComputeLatentBasis(const MapNetwork& network,
                                                const std::vector<Eigen::VectorXd>& shape_eigenvalues,
+                                               const LatentBasisOptions& options = {});
+// The same with SolveCategoryAlignedLatentBasis as the CLB step (the joint one when there is one category).
+absl::StatusOr<LatentBasis> ComputeLatentBasis(const MapNetwork& network,
+                                               const std::vector<Eigen::VectorXd>& shape_eigenvalues,
+                                               const std::vector<int>& shape_categories,
                                                const LatentBasisOptions& options = {});
 
 }  // namespace meshae

@@ -67,8 +67,22 @@ BoundingBox BoundsOf(const std::vector<const VertexMatrix*>& shapes) {
   return box;
 }
 
-VertexMatrix BoxNormalize(const VertexMatrix& V, const BoundingBox& box) {
+const char* BoxScalingName(BoxScaling scaling) {
+  return scaling == BoxScaling::kUniform ? "uniform" : "per-axis";
+}
+
+VertexMatrix BoxNormalize(const VertexMatrix& V, const BoundingBox& box, BoxScaling scaling) {
   VertexMatrix out(V.rows(), 3);
+  if (scaling == BoxScaling::kUniform) {
+    const Eigen::RowVector3d centre = (box.min + box.max) / 2;
+    const double half_extent = (box.max - box.min).maxCoeff() / 2;
+    if (!(half_extent > 0)) {
+      out.setZero();
+      return out;
+    }
+    out = (V.rowwise() - centre) / half_extent;
+    return out;
+  }
   for (int c = 0; c < 3; ++c) {
     const double extent = box.max(c) - box.min(c);
     if (extent > 0) {

@@ -42,8 +42,16 @@ struct BoundingBox {
 
 BoundingBox BoundsOf(const std::vector<const VertexMatrix*>& shapes);
 
-// Maps `box` onto [-1, 1] per axis: x' = 2 (x - min) / (max - min) - 1. An axis of zero extent maps to 0.
-// Per axis is what the paper's metric uses (each coordinate is scaled by the collection's own range).
-VertexMatrix BoxNormalize(const VertexMatrix& V, const BoundingBox& box);
+// How a box is mapped onto [-1, 1].
+//   kUniform  x' = (x - centre) / h, h the largest half-extent of the box: one scale for all axes, so shapes keep
+//             their proportions and the longest axis spans [-1, 1]. The default: the paper's metric box, and the
+//             reading under which its FAUST figures are reachable at all (measured: per axis, a shape's own
+//             48-eigenvector projection already scores ~11 on FAUST_r, uniform ~5-6; docs/benchmarks.md).
+//   kPerAxis  x' = 2 (x - min) / (max - min) - 1 per axis: every axis spans [-1, 1] (stretches flat axes).
+// An axis of zero extent maps to 0 (per axis), a box of zero extent maps everything to 0.
+enum class BoxScaling { kUniform, kPerAxis };
+const char* BoxScalingName(BoxScaling scaling);  // "uniform", "per-axis"
+
+VertexMatrix BoxNormalize(const VertexMatrix& V, const BoundingBox& box, BoxScaling scaling = BoxScaling::kUniform);
 
 }  // namespace meshae

@@ -14,5 +14,7 @@ void RegisterSynthCommand(CLI::App& app, int& exit_code);
 void RegisterSurveyCommand(CLI::App& app, int& exit_code);
 void RegisterMatchCommand(CLI::App& app, int& exit_code);
 void RegisterMatchEvalCommand(CLI::App& app, int& exit_code);
+void RegisterFmnCommand(CLI::App& app, int& exit_code);
+void RegisterCodecEvalCommand(CLI::App& app, int& exit_code);
 
 }  // namespace meshae::lab

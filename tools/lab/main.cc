@@ -14,6 +14,8 @@ int main(int argc, char** argv) {
   meshae::lab::RegisterSurveyCommand(app, exit_code);
   meshae::lab::RegisterMatchCommand(app, exit_code);
   meshae::lab::RegisterMatchEvalCommand(app, exit_code);
+  meshae::lab::RegisterFmnCommand(app, exit_code);
+  meshae::lab::RegisterCodecEvalCommand(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -54,6 +54,9 @@ struct PairResult {
   double mean = 0, median = 0;
   double seconds = 0;  // fmap + zoomout
   double fmap_seconds = 0, zoomout_seconds = 0, spectra_seconds = 0, scoring_seconds = 0;
+  double chosen_weight = 0;
+  std::vector<double> candidate_scores;
+  MatchQuality quality;
 };
 
 // One shape, read and area-normalised once; its operators come from the cache.
@@ -120,6 +123,9 @@ absl::StatusOr<PairResult> EvaluatePair(const Dataset& dataset, const ShapePair&
   result.seconds = watch.Lap();
   result.fmap_seconds = match->seconds.fmap;
   result.zoomout_seconds = match->seconds.zoomout;
+  result.chosen_weight = match->chosen_orientation_weight;
+  result.candidate_scores = match->candidate_scores;
+  result.quality = match->quality;
 
   absl::StatusOr<CorrespondingVertices> truth =
       GroundTruthPairs(dataset, *source_index, *target_index, (*source)->mesh, (*target)->mesh);
@@ -207,7 +213,13 @@ int RunMatchEval(const MatchEvalOptions& options) {
                       {"median", r.median},
                       {"seconds", r.seconds},
                       {"fmap_seconds", r.fmap_seconds},
-                      {"zoomout_seconds", r.zoomout_seconds}});
+                      {"zoomout_seconds", r.zoomout_seconds},
+                      {"orientation_weight", r.chosen_weight},
+                      {"candidate_scores", r.candidate_scores},
+                      {"quality",
+                       {{"descriptor_residual", r.quality.descriptor_residual},
+                        {"orientation_residual", r.quality.orientation_residual},
+                        {"orthogonality_error", r.quality.orthogonality_error}}}});
     }
     out["results"] = list;
     std::cout << out.dump(2) << "\n";

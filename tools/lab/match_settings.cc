@@ -4,12 +4,7 @@
 
 namespace meshae::lab {
 
-AxiomaticMatchOptions LabMatchDefaults() {
-  AxiomaticMatchOptions options;
-  options.orientation_weight = kRecommendedOrientationWeight;
-  options.zoomout_samples = 500;
-  return options;
-}
+AxiomaticMatchOptions LabMatchDefaults() { return RecommendedAxiomaticMatchOptions(); }
 
 // Flags of the matching itself, identical for match and match-eval.
 void AddAxiomaticMatchFlags(CLI::App* cmd, AxiomaticMatchOptions& options) {
@@ -23,20 +18,18 @@ void AddAxiomaticMatchFlags(CLI::App* cmd, AxiomaticMatchOptions& options) {
   cmd->add_option("--orientation-weight", options.orientation_weight,
                   "weight of the orientation-aware term (0: plain WKS, which can flip left and right)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--extra-orientation-weights", options.extra_orientation_weights,
+                  "more orientation weights to fit; the best-scoring candidate is refined (none: only "
+                  "--orientation-weight)")
+      ->expected(0, 16)
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--zoomout-samples", options.zoomout_samples,
                   "farthest-point samples per shape for ZoomOut's iterations (0: exact, every vertex)")
       ->check(CLI::Range(0, 100000000));
 }
 
-// The operators MatchAxiomatic needs: enough eigenpairs for ZoomOut's end (at least the pipeline's usual 128, so
-// that the eigensolve is the same one the rest of meshae caches), and tangent frames only when the orientation
-// term uses them, since the gradients cost as much again as the Laplacian.
 MeshOperatorOptions OperatorOptionsForMatching(const AxiomaticMatchOptions& options, int threads) {
-  MeshOperatorOptions ops;
-  ops.k_eig = std::max(128, options.zoomout.k_end);
-  ops.eigensolver.threads = threads;
-  ops.compute_gradients = options.orientation_weight > 0;
-  return ops;
+  return MatchingOperatorOptions(options, threads);
 }
 
 // The settings a result was produced with, for the JSON reports (numbers are only comparable with these).
@@ -46,6 +39,7 @@ nlohmann::json MatchSettingsJson(const AxiomaticMatchOptions& options, const Mes
           {"step", options.zoomout.step},
           {"mu", options.solve.mu},
           {"orientation_weight", options.orientation_weight},
+          {"extra_orientation_weights", options.extra_orientation_weights},
           {"zoomout_samples", options.zoomout_samples},
           {"k_eig", ops.k_eig}};
 }

@@ -10,8 +10,8 @@
 
 namespace meshae::lab {
 
-// The command-line defaults: orientation-aware fit (plain WKS flips left and right on humans) and ZoomOut on 500
-// farthest-point samples per shape (exact ZoomOut costs ~10x more for a small gain; docs/benchmarks.md).
+// The command-line defaults: RecommendedAxiomaticMatchOptions() (orientation-aware fit, ZoomOut on 500
+// farthest-point samples per shape).
 AxiomaticMatchOptions LabMatchDefaults();
 
 void AddAxiomaticMatchFlags(CLI::App* cmd, AxiomaticMatchOptions& options);

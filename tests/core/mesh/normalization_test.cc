@@ -93,7 +93,7 @@ TEST(NormalizationTest, BoxNormalizeMapsTheBoxOntoMinusOneOne) {
   const TriMesh mesh = MovedSphere();
   const BoundingBox box = BoundsOf({&mesh.V});
   ASSERT_TRUE(box.valid());
-  const VertexMatrix unit = BoxNormalize(mesh.V, box);
+  const VertexMatrix unit = BoxNormalize(mesh.V, box, BoxScaling::kPerAxis);
   for (int c = 0; c < 3; ++c) {
     EXPECT_NEAR(unit.col(c).minCoeff(), -1.0, 1e-15);
     EXPECT_NEAR(unit.col(c).maxCoeff(), 1.0, 1e-15);
@@ -101,7 +101,7 @@ TEST(NormalizationTest, BoxNormalizeMapsTheBoxOntoMinusOneOne) {
   // Affine per axis: the box centre maps to 0.
   VertexMatrix centre(1, 3);
   centre.row(0) = (box.min + box.max) / 2;
-  EXPECT_LT(BoxNormalize(centre, box).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_LT(BoxNormalize(centre, box, BoxScaling::kPerAxis).cwiseAbs().maxCoeff(), 1e-15);
 }
 
 TEST(NormalizationTest, BoxOfACollectionCoversEveryShape) {
@@ -109,6 +109,11 @@ TEST(NormalizationTest, BoxOfACollectionCoversEveryShape) {
   const TriMesh b = MakeGrid(3, 3, 10.0, 0.5);
   const BoundingBox box = BoundsOf({&a.V, &b.V});
   for (const TriMesh* mesh : {&a, &b}) {
+    for (BoxScaling scaling : {BoxScaling::kUniform, BoxScaling::kPerAxis}) {
+      const VertexMatrix unit = BoxNormalize(mesh->V, box, scaling);
+      EXPECT_GE(unit.minCoeff(), -1.0 - 1e-15);
+      EXPECT_LE(unit.maxCoeff(), 1.0 + 1e-15);
+    }
     const VertexMatrix unit = BoxNormalize(mesh->V, box);
     EXPECT_GE(unit.minCoeff(), -1.0 - 1e-15);
     EXPECT_LE(unit.maxCoeff(), 1.0 + 1e-15);
@@ -119,10 +124,34 @@ TEST(NormalizationTest, BoxOfACollectionCoversEveryShape) {
 
 TEST(NormalizationTest, FlatAxisMapsToZero) {
   const TriMesh grid = MakeGrid(2, 2, 4.0, 2.0);  // z = 0 everywhere
-  const VertexMatrix unit = BoxNormalize(grid.V, BoundsOf({&grid.V}));
+  const VertexMatrix unit = BoxNormalize(grid.V, BoundsOf({&grid.V}), BoxScaling::kPerAxis);
   EXPECT_TRUE(unit.col(2).isZero(0.0));
   EXPECT_EQ(unit.col(0).minCoeff(), -1.0);
   EXPECT_EQ(unit.col(0).maxCoeff(), 1.0);
+}
+
+TEST(NormalizationTest, UniformBoxKeepsProportions) {
+  const TriMesh grid = MakeGrid(3, 3, 4.0, 2.0);  // 4 by 2, z = 0
+  const BoundingBox box = BoundsOf({&grid.V});
+  const VertexMatrix unit = BoxNormalize(grid.V, box);
+  // The longest axis spans [-1, 1]; the shorter one keeps its ratio and is centred.
+  EXPECT_DOUBLE_EQ(unit.col(0).minCoeff(), -1.0);
+  EXPECT_DOUBLE_EQ(unit.col(0).maxCoeff(), 1.0);
+  EXPECT_DOUBLE_EQ(unit.col(1).minCoeff(), -0.5);
+  EXPECT_DOUBLE_EQ(unit.col(1).maxCoeff(), 0.5);
+  EXPECT_TRUE(unit.col(2).isZero(0.0));
+  // Distances scale by one factor: 1 / (largest half-extent) = 1 / 2.
+  const double d = (grid.V.row(0) - grid.V.row(grid.V.rows() - 1)).norm();
+  const double du = (unit.row(0) - unit.row(unit.rows() - 1)).norm();
+  EXPECT_NEAR(du, d / 2.0, 1e-14);
+}
+
+TEST(NormalizationTest, DegenerateBoxMapsToZero) {
+  VertexMatrix point(2, 3);
+  point << 1, 2, 3, 1, 2, 3;
+  const BoundingBox box = BoundsOf({&point});
+  EXPECT_TRUE(BoxNormalize(point, box).isZero(0.0));
+  EXPECT_TRUE(BoxNormalize(point, box, BoxScaling::kPerAxis).isZero(0.0));
 }
 
 TEST(NormalizationTest, EmptyBoxIsInvalid) {

@@ -1,0 +1,1 @@
+meshae_test_suite(model_test DEPS meshae::model)

@@ -1,0 +1,29 @@
+// Settings shared by `meshae-lab fmn` and `codec-eval`: the flags that choose how a latent basis is built, its
+// progress lines on stderr, and the basis block of the JSON reports.
+#pragma once
+
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "core/model/basis_builder.h"
+
+namespace meshae::lab {
+
+// Flags bound to `options` and to `maps` (the --maps value, parsed by ApplyBasisFlags).
+struct BasisFlags {
+  BasisBuildOptions build;
+  std::string maps = "gt";
+  std::string split;  // empty: the command's default
+};
+void AddBasisFlags(CLI::App* cmd, BasisFlags& flags);
+// Parses --maps into flags.build.maps.
+absl::Status ApplyBasisFlags(BasisFlags& flags);
+
+// Prints "[stage step/total] item" to stderr about twenty times per stage (and every step of short stages).
+BasisBuildProgressCallback StderrProgress();
+
+nlohmann::json BasisReportJson(const BasisBuildReport& report, const SavedBasis& basis);
+
+}  // namespace meshae::lab
