@@ -109,6 +109,50 @@ TEST(MatchAxiomaticTest, OrientationTermResolvesTheMirrorAmbiguity) {
   EXPECT_EQ(oriented_flips, 0);
 }
 
+// Several orientation weights: each candidate is scored, the best one is refined, and the recommended options
+// (which try several) still resolve the mirror ambiguity.
+TEST(MatchAxiomaticTest, CandidateWeightsAreScoredAndTheBestIsKept) {
+  const ShapePose pose = RestPose(ShapeCategory::kQuadruped);
+  const SpectralTestShape s = MakeSpectralTestShape(pose, 1200, 31, 50);
+  const SyntheticShape t = MovedRemesh(pose, 1400, 32, 0.4);
+  MeshOperatorOptions op_options;
+  op_options.k_eig = 50;
+  const MeshOperators t_ops = ComputeMeshOperators(t.mesh, op_options).value();
+  AxiomaticMatchOptions options = SmallOptions();
+  options.orientation_weight = kRecommendedOrientationWeight;
+  options.extra_orientation_weights = {0.5, 2.0, 0.5};  // the repeat is tried once
+  options.zoomout_samples = 300;
+  const AxiomaticMatch m = MatchAxiomatic(s.shape.mesh, s.ops, t.mesh, t_ops, options).value();
+  ASSERT_EQ(m.candidate_scores.size(), 3u);
+  const std::vector<double> weights = {kRecommendedOrientationWeight, 0.5, 2.0};
+  const size_t best = std::min_element(m.candidate_scores.begin(), m.candidate_scores.end()) -
+                      m.candidate_scores.begin();
+  EXPECT_EQ(m.chosen_orientation_weight, weights[best]);
+  EXPECT_LT(RestError(s.shape, t, m.target_to_source), 0.06);
+  // A correct map preserves descriptors and orientation far better than its mirror image would (~2).
+  EXPECT_LT(m.quality.orientation_residual, 0.5);
+  EXPECT_LT(m.quality.descriptor_residual, 0.5);
+  EXPECT_GE(m.quality.orthogonality_error, 0);
+
+  options.extra_orientation_weights = {-1.0};
+  EXPECT_EQ(MatchAxiomatic(s.shape.mesh, s.ops, t.mesh, t_ops, options).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
+// A shape matched to itself: the identity map, and a quality score of zero residuals.
+TEST(MatchAxiomaticTest, SelfMatchHasPerfectQuality) {
+  const SpectralTestShape s = MakeSpectralTestShape(RandomPose(ShapeCategory::kStar, 2), 900, 5, 50);
+  AxiomaticMatchOptions options = SmallOptions();
+  options.orientation_weight = kRecommendedOrientationWeight;
+  const AxiomaticMatch m = MatchAxiomatic(s.shape.mesh, s.ops, s.shape.mesh, s.ops, options).value();
+  int fixed = 0;
+  for (size_t v = 0; v < m.target_to_source.size(); ++v) fixed += m.target_to_source[v] == static_cast<int>(v);
+  EXPECT_EQ(fixed, static_cast<int>(m.target_to_source.size()));
+  EXPECT_LT(m.quality.descriptor_residual, 1e-10);
+  EXPECT_LT(m.quality.orientation_residual, 1e-10);
+  EXPECT_LT(m.quality.orthogonality_error, 1e-10);
+}
+
 TEST(MatchAxiomaticTest, BadInputsAreInvalidArgument) {
   const ShapePose pose = RandomPose(ShapeCategory::kWorm, 1);
   const SpectralTestShape s = MakeSpectralTestShape(pose, 600, 1, 50);
