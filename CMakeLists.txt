@@ -27,6 +27,7 @@ include(cmake/Dependencies.cmake)
 include(cmake/MeshaeHelpers.cmake)
 
 add_subdirectory(core)
+add_subdirectory(proto)
 add_subdirectory(tools)
 
 if(MESHAE_BUILD_TESTS)

@@ -7,6 +7,10 @@ find_package(draco CONFIG REQUIRED)
 find_package(spdlog CONFIG REQUIRED)
 find_package(nlohmann_json CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+# gRPC + protobuf: the service API (proto/, server/, client/). Protobuf through CMake's FindProtobuf (Debian 12
+# ships no protobuf CMake config), which also provides protobuf_generate.
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
 
 # Spectra is header-only and ships no CMake config in Debian 12.
 find_path(SPECTRA_INCLUDE_DIR Spectra/SymEigsShiftSolver.h REQUIRED)

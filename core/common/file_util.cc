@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <random>
@@ -197,6 +198,24 @@ absl::Status PublishDirectory(const std::string& staging_dir, const std::string&
     }
   }
   return absl::OkStatus();
+}
+
+absl::Status PublishDirectoryNoReplace(const std::string& staging_dir, const std::string& final_dir) {
+  const std::string staging = WithoutTrailingSlashes(staging_dir);
+  const std::string target = WithoutTrailingSlashes(final_dir);
+  if (absl::Status s = FsyncTree(staging); !s.ok()) return s;
+  const auto exists_error = [&] { return absl::AlreadyExistsError(absl::StrCat(target, " already exists")); };
+  int rc = ::renameat2(AT_FDCWD, staging.c_str(), AT_FDCWD, target.c_str(), RENAME_NOREPLACE);
+  if (rc != 0 && (errno == EINVAL || errno == ENOSYS || errno == ENOTSUP)) {
+    struct stat st;
+    if (::lstat(target.c_str(), &st) == 0) return exists_error();
+    rc = ::rename(staging.c_str(), target.c_str());
+  }
+  if (rc != 0) {
+    if (errno == EEXIST || errno == ENOTEMPTY) return exists_error();
+    return ErrnoStatus(absl::StrCat("cannot rename ", staging, " to"), target);
+  }
+  return FsyncPath(ParentOf(target), true);
 }
 
 absl::Status RemoveDirectoryRecursively(const std::string& path) {

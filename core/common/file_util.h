@@ -34,6 +34,12 @@ absl::StatusOr<std::string> MakeStagingDirectory(const std::string& final_dir);
 // On error, staging_dir is left for the caller to remove.
 absl::Status PublishDirectory(const std::string& staging_dir, const std::string& final_dir);
 
+// Like PublishDirectory, but never replaces anything: when final_dir already exists (another process published
+// it first) the result is AlreadyExists and staging_dir is left for the caller to remove. Uses
+// renameat2(RENAME_NOREPLACE), so the check and the rename are one atomic step; on file systems without it,
+// falls back to an lstat check then rename(2), which still cannot replace a non-empty directory (ENOTEMPTY).
+absl::Status PublishDirectoryNoReplace(const std::string& staging_dir, const std::string& final_dir);
+
 // Removes `path` and everything under it (it does not follow symlinks out of the tree). OK when `path` does
 // not exist, so cleanup code can call it unconditionally.
 absl::Status RemoveDirectoryRecursively(const std::string& path);

@@ -54,11 +54,6 @@ absl::Status CheckInputs(const TriMesh& mesh, const MeshOperators& ops, const Ax
                                                    " eigenpairs, need ", k_needed,
                                                    " (max of k_descriptor_fit and zoomout.k_end)"));
   }
-  if (options.zoomout_samples > mesh.num_vertices()) {
-    return absl::InvalidArgumentError(absl::StrCat("MatchAxiomatic: zoomout_samples = ", options.zoomout_samples,
-                                                   " exceeds the ", which, " mesh's ", mesh.num_vertices(),
-                                                   " vertices"));
-  }
   return absl::OkStatus();
 }
 
@@ -203,8 +198,12 @@ absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const TriMesh& source, const MeshO
                                          options.orientation_weight > 0));
   ZoomOutSamples samples;
   if (options.zoomout_samples > 0) {
-    MESHAE_ASSIGN_OR_RETURN(samples.source, FarthestPointSampling(source.V, options.zoomout_samples));
-    MESHAE_ASSIGN_OR_RETURN(samples.target, FarthestPointSampling(target.V, options.zoomout_samples));
+    // A mesh with fewer vertices than samples is sampled whole (every vertex once).
+    const auto count = [&](const TriMesh& mesh) {
+      return static_cast<int>(std::min<int64_t>(options.zoomout_samples, mesh.num_vertices()));
+    };
+    MESHAE_ASSIGN_OR_RETURN(samples.source, FarthestPointSampling(source.V, count(source)));
+    MESHAE_ASSIGN_OR_RETURN(samples.target, FarthestPointSampling(target.V, count(target)));
   }
   double best_score = std::numeric_limits<double>::infinity();
   for (double w : weights) {

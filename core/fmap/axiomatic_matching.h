@@ -27,7 +27,8 @@ struct AxiomaticMatchOptions {
   // sum_i ||O_i||^2), A the source descriptor coefficients, so it does not depend on descriptor or mesh scale.
   int orientation_descriptors = 25;
   ZoomOutOptions zoomout;         // k_start is overridden by k_descriptor_fit
-  int zoomout_samples = 0;        // > 0: sampled ZoomOut with this many farthest points per shape; 0: exact
+  int zoomout_samples = 0;        // > 0: sampled ZoomOut with this many farthest points per shape (at most
+                                  // all of a shape's vertices); 0: exact
   // More orientation weights to fit besides orientation_weight (when that is > 0): every weight gives a
   // candidate fit, each candidate is scored (MatchQuality::selection_score of the p2p map it induces at
   // k_descriptor_fit) and only the best is refined by ZoomOut. Different weights fail on different pairs (a

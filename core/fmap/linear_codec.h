@@ -23,7 +23,7 @@ class LinearSpectralCodec {
  public:
   // `template_basis` #V_t by >= k1 (M-orthonormal), `template_mass` #V_t, `Ytilde_t` k1 by k2, `template_xyz`
   // #V_t by 3. Keeps basis[:, :k1], Ytilde_t, xyz and z_t. InvalidArgument for sizes that do not chain;
-  // FailedPrecondition for a rank-deficient Ytilde_t.
+  // FailedPrecondition for a zero Ytilde_t.
   static absl::StatusOr<LinearSpectralCodec> Create(const Eigen::MatrixXd& template_basis,
                                                     const Eigen::VectorXd& template_mass,
                                                     const Eigen::MatrixXd& Ytilde_t,

@@ -1,6 +1,6 @@
 #include "core/fmap/spectral_pooling.h"
 
-#include <Eigen/QR>
+#include <Eigen/SVD>
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
@@ -33,12 +33,19 @@ absl::StatusOr<Eigen::MatrixXd> SpectralPool(const Eigen::MatrixXd& basis, const
         absl::StrCat("features have ", features.rows(), " rows, basis ", basis.rows()));
   }
   const Eigen::MatrixXd coefficients = basis.leftCols(k1).transpose() * (mass.asDiagonal() * features);  // k1 by F
-  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(Ytilde);
-  if (qr.rank() < Ytilde.cols()) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("Ytilde (", Ytilde.rows(), " by ", Ytilde.cols(), ") has rank ", qr.rank()));
+  if (!Ytilde.allFinite() || !coefficients.allFinite()) {
+    return absl::InvalidArgumentError("spectral pooling of non-finite values");
   }
-  return Eigen::MatrixXd(qr.solve(coefficients));
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Ytilde, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Eigen::VectorXd& sigma = svd.singularValues();
+  if (!(sigma.size() > 0 && sigma[0] > 0)) {
+    return absl::FailedPreconditionError(absl::StrCat("Ytilde (", Ytilde.rows(), " by ", Ytilde.cols(), ") is zero"));
+  }
+  Eigen::VectorXd inverse = Eigen::VectorXd::Zero(sigma.size());
+  for (Eigen::Index i = 0; i < sigma.size(); ++i) {
+    if (sigma[i] > kPoolingRelativeCutoff * sigma[0]) inverse[i] = 1.0 / sigma[i];
+  }
+  return Eigen::MatrixXd(svd.matrixV() * (inverse.asDiagonal() * (svd.matrixU().transpose() * coefficients)));
 }
 
 absl::StatusOr<Eigen::MatrixXd> SpectralUnpool(const Eigen::MatrixXd& template_basis, const Eigen::MatrixXd& Ytilde_t,

@@ -51,7 +51,7 @@ struct BasisBuildOptions {
 };
 
 struct BasisBuildProgress {
-  std::string stage;  // "read", "operators", "maps", "basis"
+  std::string stage;  // "operators" (reading included), "maps", "basis"
   int64_t step = 0;   // 1-based within the stage
   int64_t total = 0;
   std::string item;   // the shape or edge being worked on
@@ -68,7 +68,9 @@ struct BasisBuildReport {
   int axiomatic_edges = 0;
   double consistency_error = 0;
   double clb_constraint_error = 0;
-  Eigen::VectorXd w_eigenvalues;  // the k1 smallest of W
+  // Joint CLB: the k1 smallest eigenvalues of W; category-aligned: each column's energy under W (unsorted;
+  // see SolveCategoryAlignedLatentBasis).
+  Eigen::VectorXd w_eigenvalues;
   bool dense_solve = false;
   bool category_aligned = false;  // SolveCategoryAlignedLatentBasis used (several categories, aligned)
   struct Seconds {

@@ -9,7 +9,7 @@
 namespace meshae::lab {
 
 void AddBasisFlags(CLI::App* cmd, BasisFlags& flags) {
-  cmd->add_option("--maps", flags.maps, "point maps of the network: gt (dataset ground truth) or axiomatic")
+  cmd->add_option("--maps", flags.maps, "point maps of the network: gt (dataset ground truth; the default) or axiomatic")
       ->check(CLI::IsMember({"gt", "axiomatic"}));
   cmd->add_option("--k1", flags.build.k1, "size of the network's functional maps")->check(CLI::Range(1, 1024));
   cmd->add_option("--k2", flags.build.k2, "size of the canonical latent basis (<= k1)")->check(CLI::Range(1, 1024));
@@ -23,7 +23,7 @@ void AddBasisFlags(CLI::App* cmd, BasisFlags& flags) {
 }
 
 absl::Status ApplyBasisFlags(BasisFlags& flags) {
-  absl::StatusOr<PointMapSource> maps = ParsePointMapSource(flags.maps);
+  absl::StatusOr<PointMapSource> maps = ParsePointMapSource(flags.maps.empty() ? "gt" : flags.maps);
   if (!maps.ok()) return maps.status();
   flags.build.maps = *maps;
   if (flags.build.k2 > flags.build.k1) {

@@ -14,7 +14,7 @@ namespace meshae::lab {
 // Flags bound to `options` and to `maps` (the --maps value, parsed by ApplyBasisFlags).
 struct BasisFlags {
   BasisBuildOptions build;
-  std::string maps = "gt";
+  std::string maps;   // empty: gt (or, with a saved basis, how that basis was made)
   std::string split;  // empty: the command's default
 };
 void AddBasisFlags(CLI::App* cmd, BasisFlags& flags);

@@ -51,6 +51,9 @@ const char* DetailName(CodecDetail d) { return d == CodecDetail::kNone ? "none" 
 struct ShapeResult {
   std::string name, category;
   ReconstructionError error[2];  // by kDetails
+  // The best the decoder (detail none) can do: the truth's own code, z* = pinv(Ytilde_t) Phi_t^+ X_truth. The gap
+  // between error[0] and this is what the encoder side (the map to the template, the shape's basis) costs.
+  ReconstructionError oracle;
   double seconds = 0;
 };
 
@@ -90,6 +93,15 @@ absl::StatusOr<ShapeResult> EvaluateShape(const Dataset& dataset, int shape, con
   for (size_t v = 0; v < template_to_shape.size(); ++v) truth.row(v) = file_mesh.V.row(template_to_shape[v]);
 
   ShapeResult result{info.name, info.category};
+  {
+    VertexMatrix truth_normalized(truth.rows(), 3);
+    for (size_t v = 0; v < template_to_shape.size(); ++v) truth_normalized.row(v) = mesh.V.row(template_to_shape[v]);
+    MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd z_best,
+                            models[0]->Encode(tmpl.operators, tmpl.Ytilde, truth_normalized));
+    MESHAE_ASSIGN_OR_RETURN(const VertexMatrix best, models[0]->Decode(t, z_best));
+    MESHAE_ASSIGN_OR_RETURN(result.oracle,
+                            BoxNormalizedSquaredError(normalization.Undo(best), truth, tmpl.metric_box, scaling));
+  }
   for (int d = 0; d < 2; ++d) {
     MESHAE_ASSIGN_OR_RETURN(const VertexMatrix decoded, models[d]->Decode(t, z));
     MESHAE_ASSIGN_OR_RETURN(result.error[d],
@@ -101,16 +113,20 @@ absl::StatusOr<ShapeResult> EvaluateShape(const Dataset& dataset, int shape, con
 
 struct Aggregate {
   int shapes = 0;
-  double sum[2] = {0, 0}, per_vertex[2] = {0, 0};
+  double sum[2] = {0, 0}, per_vertex[2] = {0, 0}, oracle_sum = 0;
   void Add(const ShapeResult& r) {
     ++shapes;
+    oracle_sum += r.oracle.sum;
     for (int d = 0; d < 2; ++d) {
       sum[d] += r.error[d].sum;
       per_vertex[d] += r.error[d].per_vertex;
     }
   }
   nlohmann::json Json(int d) const {
-    return {{"shapes", shapes}, {"mse_sum_per_shape", sum[d] / shapes}, {"mse_per_vertex", per_vertex[d] / shapes}};
+    return {{"shapes", shapes},
+            {"mse_sum_per_shape", sum[d] / shapes},
+            {"mse_per_vertex", per_vertex[d] / shapes},
+            {"decoder_floor_mse_sum_per_shape", oracle_sum / shapes}};
   }
 };
 
@@ -146,9 +162,15 @@ int RunCodecEval(CodecEvalOptions options) {
   } else {
     absl::StatusOr<SavedBasis> read = ReadSavedBasis(options.basis_dir);
     if (!read.ok()) return Fail(read.status(), options.basis_dir);
-    // The saved basis decides k1, k2 and how its maps were made; test shapes are mapped the same way.
+    // The saved basis decides k1 and k2, and test shapes are mapped the way its network was unless --maps says
+    // otherwise.
     build.k1 = read->config.k1;
     build.k2 = read->config.k2;
+    if (options.basis.maps.empty()) {
+      absl::StatusOr<PointMapSource> maps = ParsePointMapSource(read->config.maps);
+      if (!maps.ok()) return Fail(maps.status(), options.basis_dir);
+      build.maps = *maps;
+    }
     basis_json = {{"dir", options.basis_dir}, {"k1", build.k1}, {"k2", build.k2}, {"maps", read->config.maps},
                   {"split", read->config.split}, {"shapes", read->config.num_shapes}};
     basis = std::make_shared<SavedBasis>(*std::move(read));
@@ -205,6 +227,7 @@ int RunCodecEval(CodecEvalOptions options) {
                       {"category", r.category},
                       {"mse_sum", r.error[reported].sum},
                       {"mse_per_vertex", r.error[reported].per_vertex},
+                      {"decoder_floor_mse_sum", r.oracle.sum},
                       {"vertices", r.error[reported].vertices}});
     }
     out["results"] = list;

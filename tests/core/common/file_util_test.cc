@@ -103,6 +103,28 @@ TEST(PublishDirectoryTest, ReplacesAnExistingDirectoryWhole) {
   EXPECT_EQ(scratch.Entries(), std::vector<std::string>{"v1"});
 }
 
+TEST(PublishDirectoryNoReplaceTest, PublishesNewAndNeverReplaces) {
+  ScratchDir scratch;
+  const std::string final_dir = scratch.Sub("v1");
+  std::string staging = MakeStagingDirectory(final_dir).value();
+  ASSERT_TRUE(WriteFileAtomically(staging + "/weights.bin", "first").ok());
+  ASSERT_TRUE(PublishDirectoryNoReplace(staging, final_dir).ok());
+  EXPECT_EQ(Contents(final_dir + "/weights.bin"), "first");
+
+  staging = MakeStagingDirectory(final_dir).value();
+  ASSERT_TRUE(WriteFileAtomically(staging + "/weights.bin", "second").ok());
+  const absl::Status s = PublishDirectoryNoReplace(staging, final_dir);
+  EXPECT_TRUE(absl::IsAlreadyExists(s)) << s;
+  EXPECT_EQ(Contents(final_dir + "/weights.bin"), "first");
+  EXPECT_EQ(Contents(staging + "/weights.bin"), "second");  // left for the caller
+
+  // Not even an empty directory (which plain rename(2) would replace) is replaced.
+  const std::string empty_dir = scratch.Sub("v2");
+  fs::create_directory(empty_dir);
+  EXPECT_TRUE(absl::IsAlreadyExists(PublishDirectoryNoReplace(staging, empty_dir)));
+  EXPECT_TRUE(fs::is_empty(empty_dir));
+}
+
 TEST(PublishDirectoryTest, MissingStagingFailsBeforeTouchingTheTarget) {
   ScratchDir scratch;
   const std::string final_dir = scratch.Sub("v1");

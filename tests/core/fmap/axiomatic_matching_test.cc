@@ -179,8 +179,8 @@ TEST(MatchAxiomaticTest, BadInputsAreInvalidArgument) {
   o.zoomout_samples = -1;
   EXPECT_EQ(code(o), kInvalid);
   o = good;
-  o.zoomout_samples = 10000;
-  EXPECT_EQ(code(o), kInvalid);
+  o.zoomout_samples = 10000;  // more samples than vertices: every vertex is a sample
+  EXPECT_EQ(code(o), absl::StatusCode::kOk);
   o = good;
   o.orientation_weight = 1;
   o.orientation_descriptors = 0;

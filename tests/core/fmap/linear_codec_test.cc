@@ -147,6 +147,21 @@ TEST_F(LinearCodecTest, GlobalPoolingThroughSpectralPool) {
   EXPECT_LT((z.row(0) - sign * mean).cwiseAbs().maxCoeff(), 1e-6);
 }
 
+// A nearly singular Ytilde (what a bad map makes of C_ts Ytilde_t) must not blow the code up: the direction
+// below the cutoff is dropped, the others are solved exactly.
+TEST_F(LinearCodecTest, NearlySingularBasisGivesABoundedCode) {
+  const MeshOperators& t = (*shapes_)[0].ops;
+  const Eigen::MatrixXd X = Xyz(0);
+  Eigen::MatrixXd Y = Eigen::MatrixXd::Identity(6, 5);
+  const Eigen::MatrixXd exact = SpectralPool(t.evecs, t.mass, Y, 6, X).value();
+  Y(4, 4) = 1e-9;  // direction 4 nearly lost
+  const Eigen::MatrixXd z = SpectralPool(t.evecs, t.mass, Y, 6, X).value();
+  EXPECT_TRUE(z.topRows(4).isApprox(exact.topRows(4), 1e-12));
+  EXPECT_LT(z.row(4).norm(), 1e-6);  // the exact pinv would give exact.row(4) / 1e-9
+  Y(4, 4) = 0.5;  // above the cutoff: solved exactly
+  EXPECT_TRUE(SpectralPool(t.evecs, t.mass, Y, 6, X).value().row(4).isApprox(2.0 * exact.row(4), 1e-12));
+}
+
 TEST_F(LinearCodecTest, BadSizes) {
   const MeshOperators& t = (*shapes_)[0].ops;
   const Eigen::MatrixXd Y = Eigen::MatrixXd::Identity(6, 5);

@@ -1,0 +1,236 @@
+#include "core/service/latent_service.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <utility>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "core/common/status_macros.h"
+#include "core/common/timer.h"
+
+namespace meshae {
+namespace {
+
+absl::Status Check(const CancelCheck& cancel) { return cancel ? cancel() : absl::OkStatus(); }
+
+// The linear codec's decoder variant from the model's config ("detail": "none" | "template").
+absl::StatusOr<CodecDetail> DetailOf(const StoredModel& model) {
+  const nlohmann::json config = nlohmann::json::parse(model.manifest.config_json, nullptr, false);
+  if (config.is_discarded() || !config.is_object()) {
+    return absl::DataLossError(absl::StrCat("model ", model.manifest.name, " v", model.manifest.version,
+                                            ": config is not a JSON object"));
+  }
+  const std::string detail = config.value("detail", std::string("none"));
+  if (detail == "none") return CodecDetail::kNone;
+  if (detail == "template") return CodecDetail::kTemplate;
+  return absl::InvalidArgumentError(absl::StrCat("model ", model.manifest.name, " v", model.manifest.version,
+                                                 ": unknown decoder detail '", detail, "'"));
+}
+
+absl::StatusOr<int> TemplateByCategory(const SavedBasis& basis, const std::string& category) {
+  if (category.empty()) return 0;
+  return basis.TemplateIndex(category);
+}
+
+}  // namespace
+
+LatentService::LatentService(ModelStore* store, OperatorCache* cache, LatentServiceOptions options)
+    : store_(store), cache_(cache), options_(std::move(options)) {}
+
+absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::string& model, int64_t version) const {
+  if (model.empty()) return absl::InvalidArgumentError("no model named in the request");
+  MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const StoredModel> stored, store_->Get(model, version));
+  if (stored->manifest.kind != "linear") {
+    return absl::FailedPreconditionError(absl::StrCat("model ", model, " v", stored->manifest.version, " is of kind '",
+                                                      stored->manifest.kind, "', which this server cannot serve"));
+  }
+  ServedModel served{stored, nullptr};
+  {
+    std::lock_guard<std::mutex> lock(codecs_mutex_);
+    if (auto it = codecs_.find(stored->directory); it != codecs_.end()) {
+      served.codec = it->second;
+      return served;
+    }
+  }
+  MESHAE_ASSIGN_OR_RETURN(const CodecDetail detail, DetailOf(*stored));
+  MESHAE_ASSIGN_OR_RETURN(LinearCodecModel codec, LinearCodecModel::Create(stored->basis, detail));
+  auto shared = std::make_shared<const LinearCodecModel>(std::move(codec));
+  std::lock_guard<std::mutex> lock(codecs_mutex_);
+  // Versions the store no longer serves drop out here, so the map stays as small as the store.
+  for (auto it = codecs_.begin(); it != codecs_.end();) {
+    it = it->second.use_count() == 1 && it->first != stored->directory ? codecs_.erase(it) : std::next(it);
+  }
+  served.codec = codecs_.emplace(stored->directory, std::move(shared)).first->second;
+  return served;
+}
+
+MeshOperatorOptions LatentService::OperatorOptionsFor(const SavedBasis* basis) const {
+  MeshOperatorOptions ops = MatchingOperatorOptions(options_.match, options_.eigensolver_threads);
+  if (basis != nullptr) ops.k_eig = std::max(ops.k_eig, basis->config.k1);
+  return ops;
+}
+
+absl::StatusOr<LatentService::PreparedMesh> LatentService::Prepare(const TriMesh& mesh,
+                                                                   const MeshOperatorOptions& op_options,
+                                                                   const char* which) const {
+  if (absl::Status s = ValidateMesh(mesh, options_.validation); !s.ok()) return Annotate(s, which);
+  if (mesh.num_vertices() <= op_options.k_eig) {
+    return absl::InvalidArgumentError(absl::StrCat(which, ": ", mesh.num_vertices(),
+                                                   " vertices; matching needs more than ", op_options.k_eig,
+                                                   " (its eigenbasis size)"));
+  }
+  PreparedMesh prepared;
+  prepared.mesh = mesh;
+  MESHAE_ASSIGN_OR_RETURN(prepared.normalization, NormalizeArea(prepared.mesh));
+  const int64_t misses_before = cache_->stats().misses;
+  absl::StatusOr<std::shared_ptr<const MeshOperators>> ops = cache_->GetOrCompute(prepared.mesh, op_options);
+  if (!ops.ok()) return Annotate(ops.status(), absl::StrCat(which, " operators"));
+  prepared.ops = *std::move(ops);
+  // Approximate under concurrency (another request's miss can land in between); it is a timing label only.
+  prepared.cached = cache_->stats().misses == misses_before;
+  return prepared;
+}
+
+absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int64_t version, const TriMesh& mesh,
+                                                   const std::string& template_category,
+                                                   const CancelCheck& cancel) const {
+  Stopwatch total, stage;
+  MESHAE_RETURN_IF_ERROR(Check(cancel));
+  MESHAE_ASSIGN_OR_RETURN(const ServedModel served, Resolve(model, version));
+  const SavedBasis& basis = *served.stored->basis;
+  std::vector<int> candidates;
+  if (template_category.empty()) {
+    for (int t = 0; t < static_cast<int>(basis.templates.size()); ++t) candidates.push_back(t);
+  } else {
+    MESHAE_ASSIGN_OR_RETURN(const int t, basis.TemplateIndex(template_category));
+    candidates.push_back(t);
+  }
+  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh prepared, Prepare(mesh, OperatorOptionsFor(&basis), "input mesh"));
+  EncodeResult result;
+  result.seconds.operators = stage.Lap();
+  result.seconds.operators_cached = prepared.cached;
+  result.vertices = mesh.num_vertices();
+  result.normalization = prepared.normalization;
+
+  double best_score = std::numeric_limits<double>::infinity();
+  std::vector<int> best_map;
+  for (int t : candidates) {
+    MESHAE_RETURN_IF_ERROR(Check(cancel));
+    const BasisTemplate& tmpl = basis.templates[t];
+    absl::StatusOr<AxiomaticMatch> match =
+        MatchAxiomatic(tmpl.mesh, tmpl.operators, prepared.mesh, *prepared.ops, options_.match);
+    if (!match.ok()) return Annotate(match.status(), absl::StrCat("matching to template '", tmpl.category, "'"));
+    const double score = match->quality.selection_score();
+    if (score < best_score || best_map.empty()) {
+      best_score = score;
+      result.template_index = t;
+      result.template_category = tmpl.category;
+      result.match_quality = match->quality;
+      best_map = std::move(match->target_to_source);
+    }
+  }
+  result.seconds.match = stage.Lap();
+  MESHAE_RETURN_IF_ERROR(Check(cancel));
+  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd Ytilde_s,
+                          served.codec->ShapeBasis(result.template_index, *prepared.ops, best_map));
+  MESHAE_ASSIGN_OR_RETURN(result.code.values, served.codec->Encode(*prepared.ops, Ytilde_s, prepared.mesh.V));
+  result.code.model = served.stored->manifest.name;
+  result.code.model_version = served.stored->manifest.version;
+  result.seconds.model = stage.Lap();
+  result.seconds.total = total.Seconds();
+  return result;
+}
+
+absl::StatusOr<DecodeResult> LatentService::Decode(const LatentCode& code, const std::string& template_category,
+                                                   const std::optional<SimilarityTransform>& denormalize,
+                                                   const CancelCheck& cancel) const {
+  Stopwatch total;
+  MESHAE_RETURN_IF_ERROR(Check(cancel));
+  if (code.model_version <= 0) {
+    return absl::InvalidArgumentError("the code names no model version; codes carry the version that made them");
+  }
+  MESHAE_ASSIGN_OR_RETURN(const ServedModel served, Resolve(code.model, code.model_version));
+  const SavedBasis& basis = *served.stored->basis;
+  if (code.values.rows() != basis.config.k2 || code.values.cols() != 3) {
+    return absl::InvalidArgumentError(absl::StrCat("code is ", code.values.rows(), " by ", code.values.cols(),
+                                                   "; model ", code.model, " v", code.model_version, " takes ",
+                                                   basis.config.k2, " by 3"));
+  }
+  if (!code.values.allFinite()) return absl::InvalidArgumentError("code has non-finite values");
+  if (denormalize && (!(denormalize->scale > 0) || !std::isfinite(denormalize->scale) ||
+                      !denormalize->center.allFinite())) {
+    return absl::InvalidArgumentError("de-normalisation needs a finite centre and a positive finite scale");
+  }
+  MESHAE_ASSIGN_OR_RETURN(const int t, TemplateByCategory(basis, template_category));
+  MESHAE_ASSIGN_OR_RETURN(VertexMatrix V, served.codec->Decode(t, code.values));
+  DecodeResult result;
+  result.mesh.V = denormalize ? denormalize->Undo(V) : std::move(V);
+  result.mesh.F = basis.templates[t].mesh.F;
+  result.template_category = basis.templates[t].category;
+  result.seconds.model = result.seconds.total = total.Seconds();
+  return result;
+}
+
+absl::StatusOr<LatentCode> LatentService::Combine(const std::vector<LatentCode>& codes,
+                                                  const std::vector<double>& weights) const {
+  if (codes.empty()) return absl::InvalidArgumentError("no codes to combine");
+  if (static_cast<int>(codes.size()) > options_.max_combination_inputs) {
+    return absl::InvalidArgumentError(absl::StrCat(codes.size(), " codes to combine; at most ",
+                                                   options_.max_combination_inputs));
+  }
+  if (weights.size() != codes.size()) {
+    return absl::InvalidArgumentError(absl::StrCat(weights.size(), " weights for ", codes.size(), " codes"));
+  }
+  LatentCode out;
+  out.model = codes[0].model;
+  out.model_version = codes[0].model_version;
+  out.values = Eigen::MatrixXd::Zero(codes[0].values.rows(), codes[0].values.cols());
+  for (size_t i = 0; i < codes.size(); ++i) {
+    if (!std::isfinite(weights[i])) return absl::InvalidArgumentError(absl::StrCat("weight ", i, " is not finite"));
+    if (codes[i].model != out.model || codes[i].model_version != out.model_version) {
+      return absl::FailedPreconditionError(absl::StrCat("code ", i, " is from model ", codes[i].model, " v",
+                                                        codes[i].model_version, ", code 0 from ", out.model, " v",
+                                                        out.model_version, ": codes of different models do not mix"));
+    }
+    if (codes[i].values.rows() != out.values.rows() || codes[i].values.cols() != out.values.cols()) {
+      return absl::InvalidArgumentError(absl::StrCat("code ", i, " is ", codes[i].values.rows(), " by ",
+                                                     codes[i].values.cols(), ", code 0 is ", out.values.rows(),
+                                                     " by ", out.values.cols()));
+    }
+    out.values += weights[i] * codes[i].values;
+  }
+  if (!out.values.allFinite()) return absl::InvalidArgumentError("the combination overflows");
+  return out;
+}
+
+absl::StatusOr<MatchResult> LatentService::Match(const TriMesh& source, const TriMesh& target,
+                                                 const std::string& model, int64_t version,
+                                                 const CancelCheck& cancel) const {
+  Stopwatch total, stage;
+  MESHAE_RETURN_IF_ERROR(Check(cancel));
+  // A named model must exist; its learned features would be used here once models have them (the linear codec
+  // has none, so the match is axiomatic either way).
+  if (!model.empty()) MESHAE_RETURN_IF_ERROR(Resolve(model, version).status());
+  const MeshOperatorOptions op_options = OperatorOptionsFor(nullptr);
+  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh s, Prepare(source, op_options, "source mesh"));
+  MESHAE_RETURN_IF_ERROR(Check(cancel));
+  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh t, Prepare(target, op_options, "target mesh"));
+  MatchResult result;
+  result.seconds.operators = stage.Lap();
+  result.seconds.operators_cached = s.cached && t.cached;
+  MESHAE_RETURN_IF_ERROR(Check(cancel));
+  MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch match, MatchAxiomatic(s.mesh, *s.ops, t.mesh, *t.ops, options_.match));
+  result.target_to_source = std::move(match.target_to_source);
+  result.C_source_to_target = std::move(match.C_source_to_target);
+  result.quality = match.quality;
+  result.method = "axiomatic";
+  result.seconds.match = stage.Lap();
+  result.seconds.total = total.Seconds();
+  return result;
+}
+
+}  // namespace meshae

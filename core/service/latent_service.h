@@ -1,0 +1,141 @@
+// What the server does, without gRPC (DESIGN.md section 9): Encode, Decode, Combine (interpolation is a
+// combination), Match, over the models of a ModelStore. server/ translates protobuf and gRPC status to and from
+// these calls; tests drive them directly.
+//
+// Encode of a mesh: validate -> area-normalise -> operators (OperatorCache, keyed by content) -> match to each
+// template of the model (axiomatic: WKS + orientation + ZoomOut; learned features once a model has them) and keep
+// the best by MatchQuality::selection_score -> Ytilde_s = C_ts Ytilde_t -> the model's encoder -> z.
+// Decode: z -> the model's decoder on a template -> optional de-normalisation.
+// Every call takes a CancelCheck, consulted between stages, so that a deadline or a cancelled RPC stops the work
+// (the check's status is returned: CANCELLED or DEADLINE_EXCEEDED).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/fmap/axiomatic_matching.h"
+#include "core/mesh/normalization.h"
+#include "core/mesh/tri_mesh.h"
+#include "core/mesh/validation.h"
+#include "core/model/linear_codec_model.h"
+#include "core/spectral/operator_cache.h"
+#include "core/store/model_store.h"
+
+namespace meshae {
+
+// OK to go on; otherwise the status to stop with (e.g. DeadlineExceeded, Cancelled).
+using CancelCheck = std::function<absl::Status()>;
+
+struct LatentCode {
+  std::string model;
+  int64_t model_version = 0;
+  Eigen::MatrixXd values;  // k2 by F
+};
+
+struct StageSeconds {
+  double operators = 0;
+  double match = 0;
+  double model = 0;
+  double total = 0;
+  bool operators_cached = false;
+};
+
+struct EncodeResult {
+  LatentCode code;
+  int template_index = 0;
+  std::string template_category;
+  SimilarityTransform normalization;  // removed from the input
+  MatchQuality match_quality;
+  StageSeconds seconds;
+  int64_t vertices = 0;
+};
+
+struct DecodeResult {
+  TriMesh mesh;  // on the template's connectivity
+  std::string template_category;
+  StageSeconds seconds;
+};
+
+struct MatchResult {
+  std::vector<int> target_to_source;
+  Eigen::MatrixXd C_source_to_target;
+  MatchQuality quality;
+  std::string method;  // "axiomatic"
+  StageSeconds seconds;
+};
+
+struct LatentServiceOptions {
+  ValidationPolicy validation;   // applied to every input mesh (caps included)
+  AxiomaticMatchOptions match = RecommendedAxiomaticMatchOptions();
+  int eigensolver_threads = 1;
+  // Codes larger than this many entries are refused (a code is k2 by F: 45 x 22 for the FAUST autoencoder).
+  int64_t max_code_entries = 1 << 20;
+  int max_combination_inputs = 256;
+};
+
+class LatentService {
+ public:
+  // `store` and `cache` must outlive the service.
+  LatentService(ModelStore* store, OperatorCache* cache, LatentServiceOptions options = {});
+
+  // `mesh` in the caller's coordinates. `template_category` empty: every template is tried. NotFound for an
+  // unknown model, version or category; InvalidArgument for a mesh the validation refuses or too small to
+  // match (fewer vertices than the matching needs eigenpairs); errors of the pipeline stages otherwise.
+  absl::StatusOr<EncodeResult> Encode(const std::string& model, int64_t version, const TriMesh& mesh,
+                                      const std::string& template_category, const CancelCheck& cancel) const;
+
+  // NotFound for an unknown model/version/category; FailedPrecondition for a code the model did not produce
+  // (another model name or version); InvalidArgument for a code of the wrong shape or with non-finite values.
+  // `template_category` empty: the model's first template.
+  absl::StatusOr<DecodeResult> Decode(const LatentCode& code, const std::string& template_category,
+                                      const std::optional<SimilarityTransform>& denormalize,
+                                      const CancelCheck& cancel) const;
+
+  // sum_i weights[i] codes[i]. InvalidArgument for no codes, a weight count that differs, non-finite weights, or
+  // codes of different shapes; FailedPrecondition for codes of different models or versions.
+  absl::StatusOr<LatentCode> Combine(const std::vector<LatentCode>& codes, const std::vector<double>& weights) const;
+
+  // Both meshes in any frame; `model` may be empty (axiomatic matching, no model involved).
+  absl::StatusOr<MatchResult> Match(const TriMesh& source, const TriMesh& target, const std::string& model,
+                                    int64_t version, const CancelCheck& cancel) const;
+
+  // The served model and its codec (built on first use and kept while the store serves that version).
+  struct ServedModel {
+    std::shared_ptr<const StoredModel> stored;
+    std::shared_ptr<const LinearCodecModel> codec;
+  };
+  absl::StatusOr<ServedModel> Resolve(const std::string& model, int64_t version) const;
+
+  ModelStore& store() const { return *store_; }
+  const LatentServiceOptions& options() const { return options_; }
+
+ private:
+  struct PreparedMesh {
+    TriMesh mesh;  // area-normalised
+    SimilarityTransform normalization;
+    std::shared_ptr<const MeshOperators> ops;
+    bool cached = false;
+  };
+  absl::StatusOr<PreparedMesh> Prepare(const TriMesh& mesh, const MeshOperatorOptions& op_options,
+                                       const char* which) const;
+  MeshOperatorOptions OperatorOptionsFor(const SavedBasis* basis) const;
+
+  ModelStore* store_;
+  OperatorCache* cache_;
+  const LatentServiceOptions options_;
+  mutable std::mutex codecs_mutex_;
+  // Keyed by the StoredModel's directory: a version's codec lives as long as the store serves it.
+  mutable std::map<std::string, std::shared_ptr<const LinearCodecModel>> codecs_;
+};
+
+}  // namespace meshae

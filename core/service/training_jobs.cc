@@ -1,0 +1,275 @@
+#include "core/service/training_jobs.h"
+
+#include <ctime>
+#include <filesystem>
+#include <random>
+#include <utility>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/common/file_util.h"
+#include "core/common/status_macros.h"
+#include "core/data/dataset.h"
+
+namespace meshae {
+namespace {
+
+std::string UtcNow() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buffer[32];
+  std::strftime(buffer, sizeof(buffer), "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buffer;
+}
+
+double SecondsBetween(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+}  // namespace
+
+const char* OperationStateName(OperationState state) {
+  switch (state) {
+    case OperationState::kPending: return "pending";
+    case OperationState::kRunning: return "running";
+    case OperationState::kSucceeded: return "succeeded";
+    case OperationState::kFailed: return "failed";
+    case OperationState::kCancelled: return "cancelled";
+  }
+  return "unknown";
+}
+
+TrainingJobs::TrainingJobs(ModelStore* store, OperatorCache* cache, TrainingJobsOptions options)
+    : store_(store), cache_(cache), options_(options), worker_([this] { WorkerLoop(); }) {}
+
+TrainingJobs::~TrainingJobs() { Shutdown(); }
+
+absl::StatusOr<OperationStatus> TrainingJobs::Start(TrainSpec spec) {
+  MESHAE_RETURN_IF_ERROR(CheckModelName(spec.model_name));
+  if (spec.kind != "linear") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("model kind '", spec.kind, "' cannot be trained by this server (supported: linear)"));
+  }
+  if (spec.detail != "none" && spec.detail != "template") {
+    return absl::InvalidArgumentError(absl::StrCat("detail '", spec.detail, "': expected none or template"));
+  }
+  if (spec.dataset_dir.empty()) return absl::InvalidArgumentError("no training data");
+  if (spec.build.k1 < 1 || spec.build.k2 < 1 || spec.build.k2 > spec.build.k1 || spec.build.k1 > 512) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("need 1 <= k2 <= k1 <= 512, got k1 = ", spec.build.k1, ", k2 = ", spec.build.k2));
+  }
+  auto job = std::make_shared<Job>();
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (shutting_down_) return absl::UnavailableError("the server is shutting down");
+  if (static_cast<int>(queue_.size()) >= options_.max_queued) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat(queue_.size(), " training jobs are already queued (limit ", options_.max_queued, ")"));
+  }
+  std::random_device rd;
+  job->status.id = absl::StrFormat("op-%d-%08x", next_id_++, rd());
+  job->status.model_name = spec.model_name;
+  job->status.stage = "queued";
+  job->status.created_utc = UtcNow();
+  job->status.revision = 1;
+  job->started = job->stage_started = std::chrono::steady_clock::now();
+  job->spec = std::move(spec);
+  jobs_[job->status.id] = job;
+  queue_.push_back(job);
+  changed_.notify_all();
+  return job->status;
+}
+
+absl::StatusOr<OperationStatus> TrainingJobs::Get(const std::string& id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = jobs_.find(id);
+  if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no operation '", id, "'"));
+  OperationStatus status = it->second->status;
+  if (!status.done()) status.elapsed_seconds = SecondsBetween(it->second->started, std::chrono::steady_clock::now());
+  return status;
+}
+
+absl::StatusOr<OperationStatus> TrainingJobs::Cancel(const std::string& id) {
+  std::shared_ptr<Job> job;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = jobs_.find(id);
+    if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no operation '", id, "'"));
+    job = it->second;
+    if (job->status.done()) return job->status;
+    job->cancel_requested = true;
+    if (job->status.state == OperationState::kPending) {
+      for (auto q = queue_.begin(); q != queue_.end(); ++q) {
+        if (*q == job) {
+          queue_.erase(q);
+          break;
+        }
+      }
+    } else {
+      return job->status;  // the running job notices at its next step
+    }
+  }
+  Finish(job, OperationState::kCancelled, absl::CancelledError("cancelled before it started"), 0);
+  return Get(id);
+}
+
+absl::StatusOr<OperationStatus> TrainingJobs::WaitForChange(const std::string& id, uint64_t after_revision,
+                                                            std::chrono::milliseconds timeout) const {
+  std::unique_lock<std::mutex> lock(mutex_);
+  auto it = jobs_.find(id);
+  if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no operation '", id, "'"));
+  std::shared_ptr<Job> job = it->second;
+  changed_.wait_for(lock, timeout, [&] { return job->status.revision > after_revision || job->status.done(); });
+  OperationStatus status = job->status;
+  if (!status.done()) status.elapsed_seconds = SecondsBetween(job->started, std::chrono::steady_clock::now());
+  return status;
+}
+
+void TrainingJobs::Shutdown() {
+  std::deque<std::shared_ptr<Job>> pending;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (shutting_down_ && !worker_.joinable()) return;
+    shutting_down_ = true;
+    pending.swap(queue_);
+    for (auto& [id, job] : jobs_) job->cancel_requested = true;
+    changed_.notify_all();
+  }
+  for (const auto& job : pending) {
+    Finish(job, OperationState::kCancelled, absl::CancelledError("the server shut down"), 0);
+  }
+  if (worker_.joinable()) worker_.join();
+}
+
+void TrainingJobs::WorkerLoop() {
+  while (true) {
+    std::shared_ptr<Job> job;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      changed_.wait(lock, [&] { return shutting_down_ || !queue_.empty(); });
+      if (queue_.empty()) return;  // shutting down
+      job = queue_.front();
+      queue_.pop_front();
+    }
+    Run(job);
+  }
+}
+
+void TrainingJobs::Update(const std::shared_ptr<Job>& job, const std::function<void(OperationStatus&)>& change) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  change(job->status);
+  ++job->status.revision;
+  changed_.notify_all();
+}
+
+void TrainingJobs::Finish(const std::shared_ptr<Job>& job, OperationState state, absl::Status error,
+                          int64_t version) {
+  const auto now = std::chrono::steady_clock::now();
+  Update(job, [&](OperationStatus& s) {
+    s.state = state;
+    s.stage = "done";
+    s.error = std::move(error);
+    s.result_version = version;
+    s.eta_seconds = 0;
+    s.elapsed_seconds = SecondsBetween(job->started, now);
+  });
+  std::lock_guard<std::mutex> lock(mutex_);
+  finished_order_.push_back(job->status.id);
+  DropOldFinished();
+}
+
+void TrainingJobs::DropOldFinished() {
+  while (static_cast<int>(finished_order_.size()) > options_.retained_finished) {
+    jobs_.erase(finished_order_.front());
+    finished_order_.pop_front();
+  }
+}
+
+void TrainingJobs::Run(const std::shared_ptr<Job>& job) {
+  Update(job, [&](OperationStatus& s) {
+    s.state = OperationState::kRunning;
+    s.stage = "load";
+  });
+  const absl::Status status = RunStages(job);
+  if (job->spec.remove_dataset_dir_when_done) {
+    // A failure here costs only disk space; the job's result stands either way.
+    (void)RemoveDirectoryRecursively(job->spec.dataset_dir);
+  }
+  if (status.ok()) return;  // RunStages finished the job
+  const bool cancelled = status.code() == absl::StatusCode::kCancelled;
+  Finish(job, cancelled ? OperationState::kCancelled : OperationState::kFailed, status, 0);
+}
+
+absl::Status TrainingJobs::RunStages(const std::shared_ptr<Job>& job) {
+  const TrainSpec& spec = job->spec;
+  MESHAE_ASSIGN_OR_RETURN(const Dataset dataset, LoadDataset(spec.dataset_dir));
+  const std::string split_name = spec.split.empty() ? dataset.splits.front().name : spec.split;
+  MESHAE_ASSIGN_OR_RETURN(const DatasetSplit* split, dataset.Split(split_name));
+  if (split->train.empty()) return absl::InvalidArgumentError(absl::StrCat("split '", split_name, "' has no train shapes"));
+
+  BasisBuildOptions build = spec.build;
+  build.cache = cache_;
+  const BasisBuildProgressCallback progress = [&](const BasisBuildProgress& p) -> absl::Status {
+    bool cancel = false;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      cancel = job->cancel_requested;
+    }
+    if (cancel) return absl::CancelledError("training cancelled");
+    const auto now = std::chrono::steady_clock::now();
+    Update(job, [&](OperationStatus& s) {
+      if (s.stage != p.stage) job->stage_started = now;
+      s.stage = p.stage;
+      s.step = p.step;
+      s.total_steps = p.total;
+      const double in_stage = SecondsBetween(job->stage_started, now);
+      s.eta_seconds = p.step > 1 ? in_stage / (p.step - 1) * (p.total - p.step + 1) : -1;
+      s.elapsed_seconds = SecondsBetween(job->started, now);
+    });
+    return absl::OkStatus();
+  };
+  MESHAE_ASSIGN_OR_RETURN(BuiltBasis built, BuildLatentBasis(dataset, split->train, build, progress));
+  built.basis.config.split = split_name;
+  built.basis.config.dataset = spec.dataset_label;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (job->cancel_requested) return absl::CancelledError("training cancelled");
+  }
+  Update(job, [&](OperationStatus& s) {
+    s.stage = "publish";
+    s.step = s.total_steps = 1;
+    s.eta_seconds = -1;
+  });
+
+  ModelManifest manifest;
+  manifest.name = spec.model_name;
+  manifest.kind = spec.kind;
+  manifest.created_utc = UtcNow();
+  manifest.config_json = nlohmann::json{{"k1", build.k1},
+                                        {"k2", build.k2},
+                                        {"maps", PointMapSourceName(build.maps)},
+                                        {"detail", spec.detail},
+                                        {"latent_cols", 3},
+                                        {"category_aligned", build.align_categories}}
+                             .dump();
+  nlohmann::json categories = nlohmann::json::array();
+  for (const BasisTemplate& t : built.basis.templates) categories.push_back(t.category);
+  manifest.training_json = nlohmann::json{{"dataset", spec.dataset_label},
+                                          {"split", split_name},
+                                          {"shapes", built.report.shape_names.size()},
+                                          {"edges", built.report.edges},
+                                          {"categories", categories},
+                                          {"seconds", built.report.seconds.total}}
+                               .dump();
+  manifest.metrics_json = nlohmann::json{{"consistency_error", built.report.consistency_error},
+                                         {"clb_constraint_error", built.report.clb_constraint_error}}
+                              .dump();
+  MESHAE_ASSIGN_OR_RETURN(const std::shared_ptr<const StoredModel> published,
+                          store_->Publish(std::move(manifest), built.basis));
+  Finish(job, OperationState::kSucceeded, absl::OkStatus(), published->manifest.version);
+  return absl::OkStatus();
+}
+
+}  // namespace meshae

@@ -1,0 +1,124 @@
+// The model store (DESIGN.md section 9): a directory of versioned models that the server serves.
+//
+//   <store>/<name>/<version>/         version: a positive decimal integer, "1", "2", ...
+//       manifest.json                 {"format": "meshae-model", "format_version": 1, "name", "version", "kind",
+//                                      "created_utc", "config": {...}, "training": {...}, "metrics": {...},
+//                                      "files": [{"path", "bytes", "xxh3_128"}]}
+//       basis/                        the SavedBasis (core/model/saved_basis.h) of the model
+//       ...                           kind-specific files (e.g. weights for an autoencoder), all listed in "files"
+//
+// Publishing writes a complete version into a staging directory next to the model's directory, fsyncs it and
+// renames it into place (core/common/file_util.h), so a reader never sees a half-written version; a staging
+// directory left by a crash (name starting with '.') is ignored and removed by the next publish of that model.
+// Loading verifies the manifest, the size and checksum of every listed file and that no unlisted file is present,
+// then loads the basis; a version that fails is refused with a logged reason and never served, and the previous
+// good version of that model keeps serving. Rescan() picks up new versions without a restart.
+//
+// Model names: 1-64 characters of [A-Za-z0-9_.-], not starting with '.' or '-' (they become directory names, so
+// nothing that could leave the store is accepted).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/model/saved_basis.h"
+
+namespace meshae {
+
+// InvalidArgument naming the rule broken.
+absl::Status CheckModelName(const std::string& name);
+
+// The JSON sections of a manifest, kept as serialised JSON text so that this header needs no JSON library and
+// each model kind owns its own config schema. Each must be a JSON object ("{}" when empty).
+struct ModelManifest {
+  std::string name;
+  int64_t version = 0;
+  std::string kind;          // "linear" (the linear spectral codec); "autoencoder" from the next issue on
+  std::string created_utc;   // ISO 8601
+  std::string config_json = "{}";    // how the model was built (k1, k2, maps, detail, ...)
+  std::string training_json = "{}";  // training data summary (dataset, split, shapes, categories, seconds)
+  std::string metrics_json = "{}";   // measured quality (e.g. codec-eval figures)
+};
+
+// One loaded, verified version.
+struct StoredModel {
+  ModelManifest manifest;
+  std::string directory;                     // <store>/<name>/<version>
+  std::shared_ptr<const SavedBasis> basis;  // loaded from basis/
+};
+
+// A version that was refused, for operators (logs, GetModel).
+struct RefusedVersion {
+  std::string name;
+  int64_t version = 0;
+  std::string reason;
+};
+
+struct ModelStoreOptions {
+  SavedBasisReadOptions basis_read;
+  int64_t max_manifest_bytes = int64_t{16} << 20;
+  int64_t max_file_bytes = int64_t{4} << 30;
+};
+
+class ModelStore {
+ public:
+  // Creates `root` when missing (parent must exist: NotFound naming it). Does not load anything yet.
+  static absl::StatusOr<std::unique_ptr<ModelStore>> Open(const std::string& root, ModelStoreOptions options = {});
+
+  // Scans the store: loads every version not yet loaded, forgets versions whose directory disappeared, records
+  // refused versions (with reasons, logged once each). Returns OK even when some versions are refused; an error
+  // only when the store directory itself cannot be read. Thread-safe; readers keep the models they hold.
+  absl::Status Rescan();
+
+  // The newest loaded version of `name` (version 0), or that exact version. NotFound naming the model (and the
+  // available versions when the version is missing).
+  absl::StatusOr<std::shared_ptr<const StoredModel>> Get(const std::string& name, int64_t version = 0) const;
+
+  // Newest version of every model, sorted by name.
+  std::vector<std::shared_ptr<const StoredModel>> List() const;
+  // Every loaded version of `name`, ascending (empty when unknown).
+  std::vector<int64_t> Versions(const std::string& name) const;
+  std::vector<RefusedVersion> Refused() const;
+
+  // Writes a new version of `manifest.name` (its version is assigned: one above the highest existing directory
+  // number) and loads it. `write_files(dir)` writes the kind-specific files into the staging directory `dir`;
+  // the basis is written to dir/basis by this call; the manifest's file list and checksums are computed here.
+  // On any error nothing becomes visible. Returns the published, loaded version.
+  using FileWriter = std::function<absl::Status(const std::string& staging_dir)>;
+  absl::StatusOr<std::shared_ptr<const StoredModel>> Publish(ModelManifest manifest, const SavedBasis& basis,
+                                                             const FileWriter& write_files = nullptr);
+
+  const std::string& root() const { return root_; }
+
+ private:
+  ModelStore(std::string root, ModelStoreOptions options);
+  absl::StatusOr<std::shared_ptr<const StoredModel>> LoadVersion(const std::string& name, int64_t version) const;
+  bool VersionDirectoryExists(const std::string& name, int64_t version) const;
+  // Verifies and loads `dir` (a version directory, or a staging directory about to become one) as name/version.
+  absl::StatusOr<std::shared_ptr<const StoredModel>> LoadDirectory(const std::string& dir, const std::string& name,
+                                                                   int64_t version) const;
+
+  const std::string root_;
+  const ModelStoreOptions options_;
+  mutable std::mutex mutex_;
+  std::map<std::string, std::map<int64_t, std::shared_ptr<const StoredModel>>> models_;
+  std::map<std::string, RefusedVersion> refused_;  // key "<name>/<version>"
+  // Same keys: the version directory's state when refused; Rescan re-tries a refused version only when it changes.
+  std::map<std::string, std::string> refused_fingerprints_;
+  std::set<std::string> warned_names_;  // invalid model directory names already logged
+  std::mutex publish_mutex_;                       // one publish at a time per store
+};
+
+// Reads and verifies <dir>/manifest.json and every file it lists (sizes, checksums, no unlisted files) without
+// loading the basis. DataLoss naming the file for mismatches; InvalidArgument for a malformed manifest.
+absl::StatusOr<ModelManifest> ReadAndVerifyModelDirectory(const std::string& dir, const ModelStoreOptions& options);
+
+}  // namespace meshae

@@ -1,0 +1,268 @@
+// LatentService and TrainingJobs end to end on a small synthetic collection: train a linear model as a job,
+// then encode, decode, combine and match through the service, and the service's refusals.
+#include <chrono>
+#include <filesystem>
+#include <numeric>
+#include <random>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "core/data/dataset.h"
+#include "core/data/synthetic_collection.h"
+#include "core/mesh/normalization.h"
+#include "core/mesh/primitives.h"
+#include "core/service/latent_service.h"
+#include "core/service/training_jobs.h"
+
+namespace meshae {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string UniqueDir(const std::string& label) {
+  std::random_device rd;
+  return (fs::temp_directory_path() / ("meshae-service-" + label + "-" + std::to_string(rd()))).string();
+}
+
+TrainSpec SmallSpec(const std::string& name, const std::string& dataset_dir) {
+  TrainSpec spec;
+  spec.model_name = name;
+  spec.dataset_dir = dataset_dir;
+  spec.dataset_label = "synthetic";
+  spec.build.k1 = 12;
+  spec.build.k2 = 10;
+  return spec;
+}
+
+OperationStatus WaitDone(TrainingJobs& jobs, const std::string& id) {
+  OperationStatus status = jobs.Get(id).value();
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(3);
+  while (!status.done() && std::chrono::steady_clock::now() < give_up) {
+    status = jobs.WaitForChange(id, status.revision, std::chrono::milliseconds(500)).value();
+  }
+  return status;
+}
+
+// One trained model shared by the tests (training takes a few seconds).
+class ServiceTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    data_dir_ = new std::string(UniqueDir("data"));
+    store_dir_ = new std::string(UniqueDir("store"));
+    SyntheticCollectionOptions options;
+    options.shapes_per_category = 4;
+    options.min_vertices = 400;
+    options.max_vertices = 600;
+    options.num_landmarks = 200;
+    WriteSyntheticCollection(GenerateSyntheticCollection(options).value(), *data_dir_).IgnoreError();
+    store_ = ModelStore::Open(*store_dir_).value().release();
+    cache_ = new OperatorCache();
+    jobs_ = new TrainingJobs(store_, cache_);
+    const OperationStatus started = jobs_->Start(SmallSpec("shapes", *data_dir_)).value();
+    trained_ = new OperationStatus(WaitDone(*jobs_, started.id));
+    service_ = new LatentService(store_, cache_);
+  }
+  static void TearDownTestSuite() {
+    delete service_;
+    delete jobs_;
+    delete cache_;
+    delete store_;
+    delete trained_;
+    fs::remove_all(*data_dir_);
+    fs::remove_all(*store_dir_);
+    delete data_dir_;
+    delete store_dir_;
+  }
+
+  // A test shape of the dataset (file coordinates) and its category.
+  static std::pair<TriMesh, std::string> TestShape() {
+    const Dataset dataset = LoadDataset(*data_dir_).value();
+    const int s = dataset.splits.front().test.front();
+    return {LoadShapeMesh(dataset, s).value(), dataset.shapes[s].category};
+  }
+
+  static std::string* data_dir_;
+  static std::string* store_dir_;
+  static ModelStore* store_;
+  static OperatorCache* cache_;
+  static TrainingJobs* jobs_;
+  static OperationStatus* trained_;
+  static LatentService* service_;
+};
+std::string* ServiceTest::data_dir_ = nullptr;
+std::string* ServiceTest::store_dir_ = nullptr;
+ModelStore* ServiceTest::store_ = nullptr;
+OperatorCache* ServiceTest::cache_ = nullptr;
+TrainingJobs* ServiceTest::jobs_ = nullptr;
+OperationStatus* ServiceTest::trained_ = nullptr;
+LatentService* ServiceTest::service_ = nullptr;
+
+TEST_F(ServiceTest, TrainingJobPublishesAVersion) {
+  ASSERT_EQ(trained_->state, OperationState::kSucceeded) << trained_->error;
+  EXPECT_EQ(trained_->result_version, 1);
+  EXPECT_TRUE(trained_->done());
+  const auto model = store_->Get("shapes").value();
+  EXPECT_EQ(model->manifest.kind, "linear");
+  EXPECT_EQ(model->basis->config.k2, 10);
+  EXPECT_EQ(model->basis->templates.size(), 3u);
+}
+
+// A category's template encoded and decoded comes back as itself up to the latent band: it matches itself by
+// the identity, so the round trip is the projection onto the template's latent span, in the caller's frame.
+TEST_F(ServiceTest, TemplateRoundTripIsCloseToTheInput) {
+  ASSERT_EQ(trained_->state, OperationState::kSucceeded);
+  const Dataset dataset = LoadDataset(*data_dir_).value();
+  const DatasetCategory& category = dataset.categories.front();
+  const TriMesh mesh = LoadShapeMesh(dataset, category.template_shape).value();
+  const EncodeResult encoded = service_->Encode("shapes", 0, mesh, category.name, nullptr).value();
+  EXPECT_EQ(encoded.code.model, "shapes");
+  EXPECT_EQ(encoded.code.model_version, 1);
+  EXPECT_EQ(encoded.code.values.rows(), 10);
+  EXPECT_EQ(encoded.code.values.cols(), 3);
+  EXPECT_EQ(encoded.template_category, category.name);
+  EXPECT_EQ(encoded.vertices, mesh.num_vertices());
+  const DecodeResult decoded = service_->Decode(encoded.code, category.name, encoded.normalization, nullptr).value();
+  ASSERT_EQ(decoded.mesh.num_vertices(), mesh.num_vertices());
+  EXPECT_TRUE((decoded.mesh.F.array() == mesh.F.array()).all());
+  const double size = std::sqrt(SurfaceArea(mesh));
+  const double rms = std::sqrt((decoded.mesh.V - mesh.V).rowwise().squaredNorm().mean());
+  EXPECT_LT(rms, 0.1 * size);
+  // The latent span holds the constant function, so the mass-weighted mean (the template's lumped mass) is kept
+  // exactly: in the caller's frame, and at the origin of the normalised frame without de-normalisation.
+  const auto model = store_->Get("shapes").value();
+  const Eigen::VectorXd& mass = model->basis->templates[encoded.template_index].operators.mass;
+  auto weighted_mean = [&](const VertexMatrix& V) {
+    return Eigen::RowVector3d((mass.transpose() * V) / mass.sum());
+  };
+  EXPECT_LT((weighted_mean(decoded.mesh.V) - weighted_mean(mesh.V)).norm(), 1e-6 * size);
+  const DecodeResult raw = service_->Decode(encoded.code, category.name, std::nullopt, nullptr).value();
+  EXPECT_LT(weighted_mean(raw.mesh.V).norm(), 1e-6);
+}
+
+TEST_F(ServiceTest, EncodingAgainHitsTheCacheAndGivesTheSameCode) {
+  ASSERT_EQ(trained_->state, OperationState::kSucceeded);
+  const auto [mesh, category] = TestShape();
+  const EncodeResult first = service_->Encode("shapes", 0, mesh, category, nullptr).value();
+  EXPECT_EQ(first.template_category, category);
+  const EncodeResult again = service_->Encode("shapes", 0, mesh, category, nullptr).value();
+  EXPECT_TRUE(again.seconds.operators_cached);
+  EXPECT_TRUE(again.code.values.isApprox(first.code.values, 1e-12));
+  const DecodeResult decoded = service_->Decode(first.code, category, first.normalization, nullptr).value();
+  EXPECT_TRUE(decoded.mesh.V.allFinite());
+}
+
+TEST_F(ServiceTest, EncodeWithoutCategoryPicksATemplate) {
+  ASSERT_EQ(trained_->state, OperationState::kSucceeded);
+  const auto [mesh, category] = TestShape();
+  const EncodeResult encoded = service_->Encode("shapes", 0, mesh, "", nullptr).value();
+  EXPECT_FALSE(encoded.template_category.empty());
+  EXPECT_GE(encoded.match_quality.selection_score(), 0);
+}
+
+TEST_F(ServiceTest, CombineAndItsRefusals) {
+  ASSERT_EQ(trained_->state, OperationState::kSucceeded);
+  const auto [mesh, category] = TestShape();
+  const LatentCode a = service_->Encode("shapes", 0, mesh, category, nullptr).value().code;
+  LatentCode b = a;
+  b.values *= 3.0;
+  const LatentCode mid = service_->Combine({a, b}, {0.5, 0.5}).value();
+  EXPECT_TRUE(mid.values.isApprox(2.0 * a.values, 1e-12));
+  EXPECT_EQ(service_->Combine({}, {}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(service_->Combine({a, b}, {1.0}).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(service_->Combine({a}, {std::nan("")}).status().code(), absl::StatusCode::kInvalidArgument);
+  LatentCode other = a;
+  other.model = "elsewhere";
+  EXPECT_EQ(service_->Combine({a, other}, {1, 1}).status().code(), absl::StatusCode::kFailedPrecondition);
+  LatentCode small = a;
+  small.values.resize(2, 3);
+  EXPECT_EQ(service_->Combine({a, small}, {1, 1}).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST_F(ServiceTest, DecodeRefusesForeignAndMalformedCodes) {
+  ASSERT_EQ(trained_->state, OperationState::kSucceeded);
+  LatentCode code{"shapes", 1, Eigen::MatrixXd::Zero(10, 3)};
+  EXPECT_TRUE(service_->Decode(code, "", std::nullopt, nullptr).ok());
+  LatentCode unknown = code;
+  unknown.model = "nope";
+  EXPECT_EQ(service_->Decode(unknown, "", std::nullopt, nullptr).status().code(), absl::StatusCode::kNotFound);
+  LatentCode later = code;
+  later.model_version = 99;
+  EXPECT_EQ(service_->Decode(later, "", std::nullopt, nullptr).status().code(), absl::StatusCode::kNotFound);
+  LatentCode unversioned = code;
+  unversioned.model_version = 0;
+  EXPECT_EQ(service_->Decode(unversioned, "", std::nullopt, nullptr).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  LatentCode wrong = code;
+  wrong.values.resize(9, 3);
+  EXPECT_EQ(service_->Decode(wrong, "", std::nullopt, nullptr).status().code(), absl::StatusCode::kInvalidArgument);
+  LatentCode nan = code;
+  nan.values(0, 0) = std::nan("");
+  EXPECT_EQ(service_->Decode(nan, "", std::nullopt, nullptr).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(service_->Decode(code, "dragons", std::nullopt, nullptr).status().code(), absl::StatusCode::kNotFound);
+  SimilarityTransform bad;
+  bad.scale = 0;
+  EXPECT_EQ(service_->Decode(code, "", bad, nullptr).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST_F(ServiceTest, EncodeRefusals) {
+  ASSERT_EQ(trained_->state, OperationState::kSucceeded);
+  const auto [mesh, category] = TestShape();
+  EXPECT_EQ(service_->Encode("nope", 0, mesh, "", nullptr).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(service_->Encode("", 0, mesh, "", nullptr).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(service_->Encode("shapes", 7, mesh, "", nullptr).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(service_->Encode("shapes", 0, mesh, "dragons", nullptr).status().code(), absl::StatusCode::kNotFound);
+  // Too few vertices for the matching's eigenbasis.
+  EXPECT_EQ(service_->Encode("shapes", 0, MakeIcosphere(1), "", nullptr).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  TriMesh broken = mesh;
+  broken.F(0, 0) = static_cast<int>(broken.num_vertices()) + 5;
+  EXPECT_EQ(service_->Encode("shapes", 0, broken, "", nullptr).status().code(), absl::StatusCode::kInvalidArgument);
+  // A cancelled call stops with the check's status.
+  const CancelCheck cancelled = [] { return absl::CancelledError("client went away"); };
+  EXPECT_EQ(service_->Encode("shapes", 0, mesh, "", cancelled).status().code(), absl::StatusCode::kCancelled);
+  const CancelCheck late = [] { return absl::DeadlineExceededError("deadline passed"); };
+  EXPECT_EQ(service_->Match(mesh, mesh, "", 0, late).status().code(), absl::StatusCode::kDeadlineExceeded);
+}
+
+TEST_F(ServiceTest, MatchOfAMeshToItselfIsTheIdentity) {
+  const auto [mesh, category] = TestShape();
+  const MatchResult m = service_->Match(mesh, mesh, "", 0, nullptr).value();
+  ASSERT_EQ(m.target_to_source.size(), static_cast<size_t>(mesh.num_vertices()));
+  int fixed = 0;
+  for (size_t v = 0; v < m.target_to_source.size(); ++v) fixed += m.target_to_source[v] == static_cast<int>(v);
+  EXPECT_EQ(fixed, static_cast<int>(mesh.num_vertices()));
+  EXPECT_EQ(m.method, "axiomatic");
+  EXPECT_EQ(service_->Match(mesh, mesh, "nope", 0, nullptr).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST_F(ServiceTest, JobRefusalsAndCancellation) {
+  TrainSpec bad = SmallSpec("bad/name", *data_dir_);
+  EXPECT_EQ(jobs_->Start(bad).status().code(), absl::StatusCode::kInvalidArgument);
+  TrainSpec kind = SmallSpec("ok", *data_dir_);
+  kind.kind = "transformer";
+  EXPECT_EQ(jobs_->Start(kind).status().code(), absl::StatusCode::kInvalidArgument);
+  TrainSpec sizes = SmallSpec("ok", *data_dir_);
+  sizes.build.k2 = 20;
+  EXPECT_EQ(jobs_->Start(sizes).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(jobs_->Get("op-none").status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(jobs_->Cancel("op-none").status().code(), absl::StatusCode::kNotFound);
+
+  // A job on a missing dataset fails and publishes nothing.
+  const std::vector<int64_t> before = store_->Versions("missing");
+  const OperationStatus failed =
+      WaitDone(*jobs_, jobs_->Start(SmallSpec("missing", *data_dir_ + "-nowhere")).value().id);
+  EXPECT_EQ(failed.state, OperationState::kFailed);
+  EXPECT_EQ(failed.error.code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(store_->Versions("missing"), before);
+
+  // Cancelled right away (pending or at its first step): ends cancelled, nothing published.
+  const OperationStatus started = jobs_->Start(SmallSpec("cancelled", *data_dir_)).value();
+  jobs_->Cancel(started.id).IgnoreError();
+  const OperationStatus cancelled = WaitDone(*jobs_, started.id);
+  EXPECT_EQ(cancelled.state, OperationState::kCancelled);
+  EXPECT_TRUE(store_->Versions("cancelled").empty());
+}
+
+}  // namespace
+}  // namespace meshae

@@ -1,0 +1,1 @@
+meshae_test_suite(store_test DEPS meshae::store)
