@@ -28,6 +28,8 @@ include(cmake/MeshaeHelpers.cmake)
 
 add_subdirectory(core)
 add_subdirectory(proto)
+add_subdirectory(server)
+add_subdirectory(client)
 add_subdirectory(tools)
 
 if(MESHAE_BUILD_TESTS)

@@ -16,5 +16,6 @@ void RegisterMatchCommand(CLI::App& app, int& exit_code);
 void RegisterMatchEvalCommand(CLI::App& app, int& exit_code);
 void RegisterFmnCommand(CLI::App& app, int& exit_code);
 void RegisterCodecEvalCommand(CLI::App& app, int& exit_code);
+void RegisterBenchEncodeCommand(CLI::App& app, int& exit_code);
 
 }  // namespace meshae::lab

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   meshae::lab::RegisterMatchEvalCommand(app, exit_code);
   meshae::lab::RegisterFmnCommand(app, exit_code);
   meshae::lab::RegisterCodecEvalCommand(app, exit_code);
+  meshae::lab::RegisterBenchEncodeCommand(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

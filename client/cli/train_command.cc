@@ -1,0 +1,87 @@
+// meshae train --name NAME (--dataset DIR | --server-dataset NAME) [--maps gt|axiomatic] [--k1 N --k2 N]
+//              [--split S] [--detail none|template] [--kind K] [--wait]
+// Prints the operation id at once. --wait follows the job (WatchOperation) with a progress bar on stderr and
+// exits non-zero when it fails or is cancelled. --dataset uploads a local dataset directory (client/meshae_client.h).
+#include <cstdio>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/cli/cli_common.h"
+
+namespace meshae::cli {
+namespace {
+
+struct TrainArgs {
+  TrainRequestData request;
+  bool wait = false;
+  double upload_deadline_seconds = 600;
+};
+
+int RunTrain(const GlobalOptions& global, TrainArgs args) {
+  absl::StatusOr<std::unique_ptr<Client>> client = MakeClient(global);
+  if (!client.ok()) return Fail("train", client.status());
+  args.request.deadline = std::chrono::milliseconds(static_cast<int64_t>(args.upload_deadline_seconds * 1000));
+  if (!args.request.local_dataset_dir.empty()) {
+    std::fprintf(stderr, "meshae: train: uploading %s\n", args.request.local_dataset_dir.c_str());
+  }
+  absl::StatusOr<OperationData> op = (*client)->Train(args.request);
+  if (!op.ok()) return Fail("train", op.status());
+  std::printf("%s\n", op->id.c_str());
+  std::fflush(stdout);
+  if (!args.wait) return 0;
+
+  ProgressBar bar("train " + args.request.name);
+  absl::StatusOr<OperationData> last = (*client)->WatchOperation(op->id, [&bar](const OperationData& o) {
+    // loss: the server sends -1 (or 0) when the stage has none.
+    std::string suffix = absl::StrCat(o.state == "RUNNING" ? "" : o.state + " ", o.stage);
+    if (o.loss > 0) absl::StrAppend(&suffix, absl::StrFormat(" loss %.4g", o.loss));
+    absl::StrAppend(&suffix, " elapsed ", FormatSeconds(o.elapsed_seconds));
+    if (o.eta_seconds >= 0 && !o.done) absl::StrAppend(&suffix, " ETA ", FormatSeconds(o.eta_seconds));
+    bar.Update(o.step, o.total_steps, suffix);
+  });
+  bar.Finish();
+  if (!last.ok()) return Fail("train: watching operation " + op->id, last.status());
+  if (last->state == "SUCCEEDED") {
+    std::printf("model %s version %lld (%s)\n", last->result_model.c_str(),
+                static_cast<long long>(last->result_version), FormatSeconds(last->elapsed_seconds).c_str());
+    return 0;
+  }
+  absl::StatusCode code = last->state == "CANCELLED" ? absl::StatusCode::kCancelled
+                                                     : static_cast<absl::StatusCode>(last->error_code);
+  if (code == absl::StatusCode::kOk) code = absl::StatusCode::kUnknown;
+  return Fail(absl::StrCat("train: operation ", op->id, " ", last->state),
+              absl::Status(code, last->error_message.empty() ? last->state : last->error_message));
+}
+
+}  // namespace
+
+void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_code) {
+  CLI::App* cmd = app.add_subcommand("train", "start a training job (prints the operation id)");
+  auto args = std::make_shared<TrainArgs>();
+  TrainRequestData& r = args->request;
+  cmd->add_option("--name", r.name, "model name (a new version of it is published)")->required();
+  auto* local = cmd->add_option("--dataset", r.local_dataset_dir, "local dataset directory to upload")
+                    ->check(CLI::ExistingDirectory);
+  auto* remote = cmd->add_option("--server-dataset", r.server_dataset, "dataset NAME under the server's data root");
+  local->excludes(remote);
+  remote->excludes(local);
+  cmd->add_option("--maps", r.maps, "ground-truth or axiomatic maps")->check(CLI::IsMember({"gt", "axiomatic"}));
+  cmd->add_option("--k1", r.k1, "spectral basis size (0: server default 48)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--k2", r.k2, "latent basis size (0: server default 45)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--split", r.split, "split name (server dataset: its train shapes; upload: its test shapes held out)");
+  cmd->add_option("--detail", r.detail, "linear codec decoder detail")->check(CLI::IsMember({"none", "template"}));
+  cmd->add_option("--kind", r.kind, "model kind (default: linear)");
+  cmd->add_flag("--wait", args->wait, "follow the job with a progress bar; exit non-zero unless it succeeds");
+  cmd->add_option("--upload-deadline-seconds", args->upload_deadline_seconds, "deadline of the Train call itself")
+      ->check(CLI::PositiveNumber);
+  cmd->callback([&global, &exit_code, args] {
+    if (args->request.local_dataset_dir.empty() && args->request.server_dataset.empty()) {
+      std::fprintf(stderr, "train: one of --dataset or --server-dataset is required\n");
+      exit_code = 2;
+      return;
+    }
+    exit_code = RunTrain(global, *args);
+  });
+}
+
+}  // namespace meshae::cli

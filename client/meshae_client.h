@@ -1,0 +1,266 @@
+// meshae::Client: the C++ client of the meshae.v1 service (proto/meshae/v1/meshae.proto), with plain C++ types
+// in and out. No protobuf or gRPC type appears in this header (the implementation is behind a pimpl).
+//
+// Every call
+//   - sets a deadline (ClientOptions::deadline; Train and WatchOperation take their own),
+//   - sends "authorization: Bearer <token>" when ClientOptions::token is set,
+//   - retries UNAVAILABLE with exponential backoff and jitter, up to max_attempts attempts in all (a stream is
+//     retried only while no message has arrived from it); RESOURCE_EXHAUSTED only when busy_retries > 0,
+//   - returns the server's gRPC status as an absl::Status with the same code and message.
+//
+// Meshes are uploaded as Draco with compression level 0 (Draco's sequential method), which keeps the vertex and
+// face order of the caller's mesh: edgebreaker (levels 1-10) reorders vertices, and a vertex map returned by
+// Match (target_to_source) would then refer to the server's decoded order instead of the caller's files.
+// Positions are quantised (ClientOptions::upload_position_bits, default 14 like Draco's own).
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/mesh/tri_mesh.h"
+
+namespace meshae {
+
+struct ClientOptions {
+  std::string target;          // HOST:PORT (any gRPC target string)
+  std::string token;           // bearer token; empty: no authorization header
+  bool tls = false;
+  std::string tls_ca_file;     // PEM roots; empty: the system's roots
+  std::string tls_cert_file;   // client certificate (mutual TLS), with tls_key_file
+  std::string tls_key_file;
+  std::chrono::milliseconds deadline{60000};  // per call (per attempt)
+  int max_attempts = 4;                       // 1: no retry
+  std::chrono::milliseconds initial_backoff{200};  // doubled per retry (x0.5..1.5 jitter), at most 10 s
+  int64_t max_message_bytes = int64_t{64} << 20;   // send and receive; larger uploads are refused client-side
+  int upload_position_bits = 14;                   // Draco quantisation of uploaded meshes
+  // Unary calls answered RESOURCE_EXHAUSTED (the server's queue is full) are retried this many times with the
+  // same backoff. 0 (default): not retried, since the code also means "input over a cap". Batch mode sets it.
+  int busy_retries = 0;
+};
+
+// What area normalisation removed: normalised = (x - center) * scale.
+struct Normalization {
+  double center[3] = {0, 0, 0};
+  double scale = 1;
+};
+
+// A latent code (rows k2 by cols F, row-major values) tagged with the model that produced it. Stored as CODE.json:
+//   {"format": "meshae-code", "format_version": 1, "model": "...", "model_version": 3, "rows": 45, "cols": 3,
+//    "values": [...], "template_category": "...", "normalization": {"center": [x, y, z], "scale": s}}
+// template_category and normalization are optional (what Encode reported).
+struct LatentCodeData {
+  std::string model;
+  int64_t model_version = 0;
+  int rows = 0;
+  int cols = 0;
+  std::vector<float> values;
+};
+
+struct CodeFile {
+  LatentCodeData code;
+  std::string template_category;              // empty when absent
+  std::optional<Normalization> normalization;
+};
+
+// InvalidArgument naming the problem for rows * cols != values.size(), non-positive shape or non-finite values.
+absl::Status ValidateLatentCode(const LatentCodeData& code);
+// JSON text of a CODE.json (validates first).
+absl::StatusOr<std::string> CodeFileToJson(const CodeFile& file);
+// Parses a CODE.json text: InvalidArgument naming the key for a wrong format, missing or mistyped fields,
+// rows * cols != number of values, non-finite values or normalisation.
+absl::StatusOr<CodeFile> CodeFileFromJson(const std::string& text);
+absl::StatusOr<CodeFile> ReadCodeFile(const std::string& path);
+absl::Status WriteCodeFile(const std::string& path, const CodeFile& file);  // atomic (temp file + rename)
+
+struct MatchQualityData {
+  double descriptor_residual = 0;
+  double orientation_residual = 0;
+  double orthogonality_error = 0;
+  double score = 0;
+};
+
+struct StageTimingsData {
+  double decode_input = 0;
+  double operators = 0;
+  double match = 0;
+  double model = 0;
+  double encode_output = 0;
+  double total = 0;
+  bool operators_cached = false;
+};
+
+struct EncodeResult {
+  LatentCodeData code;
+  std::string template_category;
+  Normalization normalization;
+  MatchQualityData quality;
+  StageTimingsData timings;
+  int64_t vertices = 0;
+};
+
+struct DecodeResult {
+  TriMesh mesh;
+  std::string template_category;
+};
+
+// One item of Interpolate / Combine: t is the position on the line (Interpolate; 0 for Combine).
+struct DecodedItemData {
+  int index = 0;
+  double t = 0;
+  LatentCodeData code;
+  TriMesh mesh;  // empty when codes_only
+  std::string template_category;
+};
+
+// A mesh or a code (Interpolate and Combine inputs).
+struct LatentInputData {
+  std::optional<TriMesh> mesh;
+  std::optional<LatentCodeData> code;
+  static LatentInputData FromMesh(TriMesh m) { LatentInputData i; i.mesh = std::move(m); return i; }
+  static LatentInputData FromCode(LatentCodeData c) { LatentInputData i; i.code = std::move(c); return i; }
+};
+
+struct MatchResultData {
+  std::vector<int> target_to_source;  // source vertex of each target vertex, 0-based
+  int fmap_rows = 0;
+  int fmap_cols = 0;
+  std::vector<float> C_source_to_target;  // row-major; empty unless include_fmap
+  MatchQualityData quality;
+  std::string method;  // "axiomatic" or "learned"
+  double seconds = 0;  // the server's total
+};
+
+struct OperationData {
+  std::string id;
+  std::string state;  // "PENDING", "RUNNING", "SUCCEEDED", "FAILED", "CANCELLED", "STATE_UNSPECIFIED"
+  bool done = false;
+  std::string stage;
+  int64_t step = 0;
+  int64_t total_steps = 0;
+  double loss = 0;
+  double eta_seconds = -1;  // -1: unknown
+  double elapsed_seconds = 0;
+  int error_code = 0;       // google.rpc.Code when FAILED
+  std::string error_message;
+  std::string result_model;  // the published version when SUCCEEDED
+  int64_t result_version = 0;
+  std::string model_name;
+  std::string created_utc;
+};
+
+struct TemplateInfoData {
+  std::string category;
+  std::string shape_name;
+  int64_t vertices = 0;
+  int64_t faces = 0;
+};
+
+struct ModelInfoData {
+  std::string name;
+  int64_t version = 0;
+  std::vector<int64_t> versions;
+  std::string kind;
+  int latent_rows = 0;
+  int latent_cols = 0;
+  std::vector<TemplateInfoData> templates;
+  std::string config_json;
+  std::string training_json;
+  std::string metrics_json;
+  std::string created_utc;
+};
+
+struct TrainRequestData {
+  std::string name;
+  // Exactly one of: a dataset NAME under the server's --data-root, or a local dataset directory (read with
+  // LoadDataset and uploaded: every shape as Draco, .vts correspondence rows when the dataset has them, each
+  // category's template flagged, the default split's test shapes held out).
+  std::string server_dataset;
+  std::string local_dataset_dir;
+  std::string kind;    // "" = server default ("linear")
+  std::string maps;    // "" | "gt" | "axiomatic"
+  int k1 = 0;          // 0: server default
+  int k2 = 0;
+  std::string split;   // server datasets: split name; uploads: which split's test list to hold out ("" = default)
+  std::string detail;  // "" | "none" | "template"
+  std::chrono::milliseconds deadline{300000};  // the Train call itself (the upload can be large)
+};
+
+class Client {
+ public:
+  // Creates the channel (does not connect yet). InvalidArgument for an empty target; NotFound / InvalidArgument
+  // for unreadable TLS files.
+  static absl::StatusOr<std::unique_ptr<Client>> Create(const ClientOptions& options);
+  ~Client();
+  Client(const Client&) = delete;
+  Client& operator=(const Client&) = delete;
+
+  const ClientOptions& options() const;
+
+  // grpc.health.v1.Health/Check for the whole server (service ""): true when SERVING.
+  absl::StatusOr<bool> Health();
+
+  // version 0: the newest. template_category empty: the best matching template.
+  absl::StatusOr<EncodeResult> Encode(const TriMesh& mesh, const std::string& model, int64_t version = 0,
+                                      const std::string& template_category = "");
+  absl::StatusOr<EncodeResult> EncodeFile(const std::string& mesh_path, const std::string& model,
+                                          int64_t version = 0, const std::string& template_category = "");
+
+  // position_bits 0: the server's default.
+  absl::StatusOr<DecodeResult> Decode(const LatentCodeData& code, const std::string& template_category = "",
+                                      const std::optional<Normalization>& denormalize = std::nullopt,
+                                      int position_bits = 0);
+
+  // steps >= 2 items, t = 0..1, in order. on_item (optional) sees each item as it arrives.
+  absl::StatusOr<std::vector<DecodedItemData>> Interpolate(
+      const LatentInputData& a, const LatentInputData& b, const std::string& model, int steps,
+      int64_t version = 0, const std::string& template_category = "", bool codes_only = false,
+      const std::function<void(const DecodedItemData&)>& on_item = nullptr);
+
+  // One item per combination: sum_i weights[c][i] * z_i.
+  absl::StatusOr<std::vector<DecodedItemData>> Combine(const std::vector<LatentInputData>& inputs,
+                                                       const std::vector<std::vector<double>>& weights,
+                                                       const std::string& model, int64_t version = 0,
+                                                       const std::string& template_category = "",
+                                                       bool codes_only = false);
+
+  // model empty: axiomatic matching.
+  absl::StatusOr<MatchResultData> Match(const TriMesh& source, const TriMesh& target, const std::string& model = "",
+                                        int64_t version = 0, bool include_fmap = false);
+
+  absl::StatusOr<OperationData> Train(const TrainRequestData& request);
+  absl::StatusOr<OperationData> GetOperation(const std::string& id);
+  // Calls on_update for every message until the operation is done; returns the last one. The stream has no
+  // deadline unless `deadline` is positive. A lost connection before any message is retried; after one, the
+  // watch is re-opened (the server's first message is the current state, so nothing is missed that matters).
+  absl::StatusOr<OperationData> WatchOperation(const std::string& id,
+                                               const std::function<void(const OperationData&)>& on_update,
+                                               std::chrono::milliseconds deadline = std::chrono::milliseconds(0));
+  absl::StatusOr<OperationData> CancelOperation(const std::string& id);
+
+  absl::StatusOr<std::vector<ModelInfoData>> ListModels();
+  absl::StatusOr<ModelInfoData> GetModel(const std::string& name, int64_t version = 0);
+
+  class Impl;
+
+ private:
+  explicit Client(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// The inputs of a batch: a directory (every file in it, not recursive, whose extension ReadMesh supports, sorted
+// by name) or a text file with one path per line (blank lines and lines starting with '#' skipped, surrounding
+// whitespace trimmed; paths are used as written, relative ones from the current directory). NotFound for a missing path;
+// InvalidArgument for an empty result.
+absl::StatusOr<std::vector<std::string>> ListBatchInputs(const std::string& dir_or_list);
+
+// The name of a gRPC status code as grpc and absl spell it ("UNAVAILABLE", "INVALID_ARGUMENT", ...).
+std::string StatusCodeName(absl::StatusCode code);
+
+}  // namespace meshae

@@ -1,0 +1,274 @@
+// meshae-server: serves the models of a model store over gRPC (DESIGN.md section 9).
+//   meshae-server --listen HOST:PORT --model-store DIR [--data-root DIR] [--workers N] ...
+// Prints "meshae-server listening on HOST:PORT" on stdout once it serves (port 0 picks a free one). SIGTERM or
+// SIGINT: health NOT_SERVING, training jobs cancelled, in-flight calls drained for --shutdown-grace-seconds,
+// exit 0.
+#include <signal.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <mutex>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/security/server_credentials.h>
+#include <grpcpp/server.h>
+#include <grpcpp/server_builder.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include "core/service/latent_service.h"
+#include "core/service/training_jobs.h"
+#include "core/spectral/operator_cache.h"
+#include "core/store/model_store.h"
+#include "server/auth.h"
+#include "server/meshae_service.h"
+#include "server/server_config.h"
+#include "server/worker_pool.h"
+
+namespace {
+
+using meshae::server::ServerConfig;
+
+int g_signal_pipe = -1;
+
+extern "C" void OnSignal(int signal_number) {
+  const int saved = errno;
+  const unsigned char byte = static_cast<unsigned char>(signal_number);
+  if (write(g_signal_pipe, &byte, 1) < 0) {
+  }
+  errno = saved;
+}
+
+bool ReadFile(const std::string& path, std::string* out) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  std::ostringstream s;
+  s << in.rdbuf();
+  *out = s.str();
+  return true;
+}
+
+int Run(const ServerConfig& config) {
+  namespace ms = meshae::server;
+  // Libraries start threads before main (OpenBLAS, OpenMP), so sigwait in one thread cannot own SIGTERM: a
+  // handler writes the signal number into a pipe that the shutdown thread reads.
+  int pipe_fds[2];
+  if (pipe(pipe_fds) != 0) {
+    spdlog::error("pipe: {}", std::strerror(errno));
+    return 1;
+  }
+  g_signal_pipe = pipe_fds[1];
+  struct sigaction action {};
+  action.sa_handler = OnSignal;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGTERM, &action, nullptr);
+  sigaction(SIGINT, &action, nullptr);
+
+  std::string token;
+  if (!config.token_file.empty()) {
+    auto t = ms::ReadTokenFile(config.token_file);
+    if (!t.ok()) {
+      spdlog::error("--token-file: {}", t.status().ToString());
+      return 1;
+    }
+    token = *t;
+  }
+  std::shared_ptr<grpc::ServerCredentials> credentials;
+  if (!config.tls_cert.empty() || !config.tls_key.empty()) {
+    if (config.tls_cert.empty() || config.tls_key.empty()) {
+      spdlog::error("--tls-cert and --tls-key go together");
+      return 1;
+    }
+    grpc::SslServerCredentialsOptions ssl(config.tls_client_ca.empty()
+                                              ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                                              : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+    grpc::SslServerCredentialsOptions::PemKeyCertPair pair;
+    if (!ReadFile(config.tls_key, &pair.private_key) || !ReadFile(config.tls_cert, &pair.cert_chain)) {
+      spdlog::error("cannot read --tls-key {} or --tls-cert {}", config.tls_key, config.tls_cert);
+      return 1;
+    }
+    ssl.pem_key_cert_pairs.push_back(pair);
+    if (!config.tls_client_ca.empty() && !ReadFile(config.tls_client_ca, &ssl.pem_root_certs)) {
+      spdlog::error("cannot read --tls-client-ca {}", config.tls_client_ca);
+      return 1;
+    }
+    credentials = grpc::SslServerCredentials(ssl);
+  } else {
+    if (!config.tls_client_ca.empty()) {
+      spdlog::error("--tls-client-ca needs --tls-cert and --tls-key");
+      return 1;
+    }
+    credentials = grpc::InsecureServerCredentials();
+  }
+
+  auto store_or = meshae::ModelStore::Open(config.model_store);
+  if (!store_or.ok()) {
+    spdlog::error("--model-store: {}", store_or.status().ToString());
+    return 1;
+  }
+  std::unique_ptr<meshae::ModelStore> store = std::move(*store_or);
+  // Uploaded training data left behind by a killed server.
+  const std::string upload_root = (std::filesystem::path(config.model_store) / ".uploads").string();
+  {
+    std::error_code ec;
+    std::filesystem::remove_all(upload_root, ec);
+  }
+
+  meshae::OperatorCacheOptions cache_options;
+  cache_options.max_memory_bytes = static_cast<size_t>(config.cache_bytes);
+  meshae::OperatorCache cache(cache_options);
+  meshae::LatentServiceOptions latent_options;
+  latent_options.validation.inspect.limits = {config.max_vertices, config.max_faces};
+  meshae::LatentService latent(store.get(), &cache, latent_options);
+  meshae::TrainingJobs jobs(store.get(), &cache);
+  const int workers = std::max(1, config.workers);
+  ms::WorkerPool pool(workers, config.queue < 0 ? 2 * workers : config.queue);
+
+  ms::MeshaeServiceOptions service_options;
+  service_options.convert.max_draco_bytes = config.max_message_bytes;
+  service_options.convert.limits = {config.max_vertices, config.max_faces};
+  service_options.convert.max_code_entries = latent_options.max_code_entries;
+  service_options.data_root = config.data_root;
+  service_options.upload_root = upload_root;
+  service_options.token = token;
+  service_options.max_watchers = config.max_watchers;
+  auto service = std::make_unique<ms::MeshaeServiceImpl>(&latent, &jobs, store.get(), &pool, service_options);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort(config.listen, credentials, &port);
+  const int max_message = static_cast<int>(std::min<int64_t>(config.max_message_bytes, INT32_MAX));
+  builder.SetMaxReceiveMessageSize(max_message);
+  builder.SetMaxSendMessageSize(max_message);
+  builder.RegisterService(service.get());
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (!server || port == 0) {
+    spdlog::error("cannot listen on {}", config.listen);
+    return 1;
+  }
+  grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
+  auto set_health = [health](bool serving) {
+    if (health == nullptr) return;
+    health->SetServingStatus("", serving);
+    health->SetServingStatus("meshae.v1.Meshae", serving);
+  };
+  set_health(false);
+
+  if (absl::Status s = store->Rescan(); !s.ok()) {
+    spdlog::error("loading the model store {}: {}", config.model_store, s.ToString());
+    server->Shutdown();
+    return 1;
+  }
+  for (const auto& model : store->List()) {
+    spdlog::info("serving model {} version {} ({})", model->manifest.name, model->manifest.version,
+                 model->manifest.kind);
+  }
+  for (const auto& refused : store->Refused()) {
+    spdlog::warn("refused model {} version {}: {}", refused.name, refused.version, refused.reason);
+  }
+  set_health(true);
+
+  const std::string host = config.listen.substr(0, config.listen.rfind(':'));
+  std::printf("meshae-server listening on %s:%d\n", host.c_str(), port);
+  std::fflush(stdout);
+  spdlog::info("{} workers, queue {}, store {}, data root {}{}{}", workers, pool.max_queued(), config.model_store,
+               config.data_root.empty() ? "(none)" : config.data_root, token.empty() ? "" : ", token auth",
+               credentials == nullptr ? "" : (config.tls_cert.empty() ? "" : ", TLS"));
+
+  // Periodic rescans pick up versions published by other processes.
+  std::mutex stop_mutex;
+  std::condition_variable stop_cv;
+  bool stopping = false;
+  std::thread rescanner([&] {
+    const auto period = std::chrono::duration_cast<std::chrono::milliseconds>(
+        std::chrono::duration<double>(std::max(0.1, config.rescan_seconds)));
+    std::unique_lock<std::mutex> lock(stop_mutex);
+    while (!stop_cv.wait_for(lock, period, [&] { return stopping; })) {
+      lock.unlock();
+      if (absl::Status s = store->Rescan(); !s.ok()) spdlog::warn("rescan: {}", s.ToString());
+      lock.lock();
+    }
+  });
+
+  std::thread signal_thread([&] {
+    unsigned char signal_number = 0;
+    while (read(pipe_fds[0], &signal_number, 1) < 0 && errno == EINTR) {
+    }
+    spdlog::info("signal {}: shutting down (grace {} s)", static_cast<int>(signal_number), config.shutdown_grace_seconds);
+    set_health(false);
+    {
+      std::lock_guard<std::mutex> lock(stop_mutex);
+      stopping = true;
+    }
+    stop_cv.notify_all();
+    jobs.Shutdown();
+    const auto grace = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+        std::chrono::duration<double>(std::max(0.0, config.shutdown_grace_seconds)));
+    const auto pool_deadline = std::chrono::steady_clock::now() + grace;
+    std::thread drain([&] { pool.Shutdown(pool_deadline); });
+    server->Shutdown(std::chrono::system_clock::now() +
+                     std::chrono::duration_cast<std::chrono::system_clock::duration>(grace));
+    drain.join();
+  });
+
+  server->Wait();
+  signal_thread.join();
+  rescanner.join();
+  server.reset();
+  service.reset();
+  spdlog::info("stopped");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ServerConfig config;
+  CLI::App app{"meshae-server: encode meshes into a shared latent space over gRPC"};
+  app.add_option("--listen", config.listen, "HOST:PORT to listen on (port 0: any free port)")->required();
+  app.add_option("--model-store", config.model_store, "model store directory")->required();
+  app.add_option("--data-root", config.data_root, "directory holding the datasets Train may name")
+      ->check(CLI::ExistingDirectory);
+  app.add_option("--workers", config.workers, "worker threads for heavy calls")->check(CLI::Range(1, 256));
+  app.add_option("--queue", config.queue, "queued calls beyond the running ones (default 2 x workers)")
+      ->check(CLI::Range(0, 1 << 20));
+  app.add_option("--token-file", config.token_file, "require 'authorization: Bearer <token>' (file content)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--tls-cert", config.tls_cert, "PEM certificate chain")->check(CLI::ExistingFile);
+  app.add_option("--tls-key", config.tls_key, "PEM private key")->check(CLI::ExistingFile);
+  app.add_option("--tls-client-ca", config.tls_client_ca, "PEM CA: require and verify client certificates")
+      ->check(CLI::ExistingFile);
+  app.add_option("--max-message-bytes", config.max_message_bytes, "largest request or response")
+      ->check(CLI::Range(int64_t{1024}, int64_t{INT32_MAX}));
+  app.add_option("--max-vertices", config.max_vertices, "vertex cap per mesh")->check(CLI::PositiveNumber);
+  app.add_option("--max-faces", config.max_faces, "face cap per mesh")->check(CLI::PositiveNumber);
+  app.add_option("--cache-bytes", config.cache_bytes, "operator cache memory")->check(CLI::NonNegativeNumber);
+  app.add_option("--rescan-seconds", config.rescan_seconds, "model store rescan period")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--shutdown-grace-seconds", config.shutdown_grace_seconds, "drain time on SIGTERM")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--max-watchers", config.max_watchers, "concurrent WatchOperation streams")
+      ->check(CLI::Range(1, 4096));
+  app.add_option("--log-level", config.log_level, "trace, debug, info, warn, error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+  CLI11_PARSE(app, argc, argv);
+
+  spdlog::set_default_logger(spdlog::stderr_color_mt("meshae-server"));
+  spdlog::set_level(spdlog::level::from_str(config.log_level));
+  return Run(config);
+}

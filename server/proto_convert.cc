@@ -1,0 +1,188 @@
+#include "server/proto_convert.h"
+
+#include <cmath>
+#include <limits>
+
+#include "absl/strings/str_cat.h"
+#include "core/common/status_macros.h"
+#include "core/mesh/draco_codec.h"
+
+namespace meshae::server {
+
+namespace pb = meshae::v1;
+
+absl::StatusOr<TriMesh> MeshFromProto(const pb::Mesh& mesh, const ConvertOptions& options, const std::string& what) {
+  const std::string& bytes = mesh.draco();
+  if (bytes.empty()) return absl::InvalidArgumentError(absl::StrCat(what, " is empty"));
+  DracoDecodeOptions draco;
+  draco.max_bytes = options.max_draco_bytes;
+  draco.limits = options.limits;
+  draco.validation.inspect.limits = options.limits;
+  if (static_cast<int64_t>(bytes.size()) > draco.max_bytes) {
+    return absl::ResourceExhaustedError(absl::StrCat(what, ": Draco data of ", bytes.size(),
+                                                     " bytes is over the server's cap of ", draco.max_bytes));
+  }
+  MESHAE_RETURN_IF_ERROR(Annotate(PrecheckDracoHeader(bytes, draco), what));
+  auto decoded = DecodeDraco(bytes, draco);
+  if (!decoded.ok()) return Annotate(decoded.status(), what);
+  return decoded;
+}
+
+absl::StatusOr<int> PositionBits(const pb::DracoOptions& draco) {
+  const int bits = draco.position_bits();
+  if (bits == 0) return kDefaultPositionBits;
+  if (bits < kMinPositionBits || bits > kMaxPositionBits) {
+    return absl::InvalidArgumentError(absl::StrCat("draco.position_bits ", bits, " is outside ", kMinPositionBits,
+                                                   "..", kMaxPositionBits, " (0: the default, ",
+                                                   kDefaultPositionBits, ")"));
+  }
+  return bits;
+}
+
+absl::StatusOr<std::string> MeshToDraco(const TriMesh& mesh, int position_bits) {
+  DracoEncodeOptions options;
+  options.position_quantization_bits = position_bits;
+  options.compression_level = 0;  // sequential: keeps the template's vertex and face order
+  return EncodeDraco(mesh, options);
+}
+
+absl::StatusOr<LatentCode> CodeFromProto(const pb::LatentCode& code, int64_t max_entries) {
+  if (code.rows() <= 0 || code.cols() <= 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("code shape ", code.rows(), " x ", code.cols(), ": rows and cols must be positive"));
+  }
+  const int64_t entries = int64_t{code.rows()} * int64_t{code.cols()};
+  if (entries > max_entries) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("code of ", code.rows(), " x ", code.cols(), " entries is over the cap of ", max_entries));
+  }
+  if (entries != code.values_size()) {
+    return absl::InvalidArgumentError(absl::StrCat("code shape ", code.rows(), " x ", code.cols(), " needs ",
+                                                   entries, " values, got ", code.values_size()));
+  }
+  LatentCode out;
+  out.model = code.model();
+  out.model_version = code.model_version();
+  out.values.resize(code.rows(), code.cols());
+  for (int r = 0; r < code.rows(); ++r) {
+    for (int c = 0; c < code.cols(); ++c) {
+      const float v = code.values(r * code.cols() + c);
+      if (!std::isfinite(v)) {
+        return absl::InvalidArgumentError(absl::StrCat("code value at row ", r, ", col ", c, " is not finite"));
+      }
+      out.values(r, c) = v;
+    }
+  }
+  return out;
+}
+
+void CodeToProto(const LatentCode& code, pb::LatentCode* out) {
+  out->set_model(code.model);
+  out->set_model_version(code.model_version);
+  out->set_rows(static_cast<int32_t>(code.values.rows()));
+  out->set_cols(static_cast<int32_t>(code.values.cols()));
+  out->clear_values();
+  out->mutable_values()->Reserve(static_cast<int>(code.values.size()));
+  for (Eigen::Index r = 0; r < code.values.rows(); ++r) {
+    for (Eigen::Index c = 0; c < code.values.cols(); ++c) out->add_values(static_cast<float>(code.values(r, c)));
+  }
+}
+
+void NormalizationToProto(const SimilarityTransform& transform, pb::Normalization* out) {
+  out->set_center_x(transform.center(0));
+  out->set_center_y(transform.center(1));
+  out->set_center_z(transform.center(2));
+  out->set_scale(transform.scale);
+}
+
+absl::StatusOr<SimilarityTransform> NormalizationFromProto(const pb::Normalization& normalization,
+                                                           const std::string& what) {
+  SimilarityTransform t;
+  t.center = Eigen::RowVector3d(normalization.center_x(), normalization.center_y(), normalization.center_z());
+  if (!t.center.allFinite()) return absl::InvalidArgumentError(absl::StrCat(what, ": centre is not finite"));
+  t.scale = normalization.scale();
+  if (!std::isfinite(t.scale) || t.scale <= 0) {
+    return absl::InvalidArgumentError(absl::StrCat(what, ": scale ", t.scale, " must be finite and positive"));
+  }
+  return t;
+}
+
+void MatchQualityToProto(const MatchQuality& quality, pb::MatchQuality* out) {
+  out->set_descriptor_residual(quality.descriptor_residual);
+  out->set_orientation_residual(quality.orientation_residual);
+  out->set_orthogonality_error(quality.orthogonality_error);
+  out->set_score(quality.selection_score());
+}
+
+void TimingsToProto(const StageSeconds& seconds, double decode_input, double encode_output, pb::StageTimings* out) {
+  out->set_decode_input(decode_input);
+  out->set_operators(seconds.operators);
+  out->set_match(seconds.match);
+  out->set_model(seconds.model);
+  out->set_encode_output(encode_output);
+  out->set_total(seconds.total + decode_input + encode_output);
+  out->set_operators_cached(seconds.operators_cached);
+}
+
+pb::Operation::State OperationStateToProto(OperationState state) {
+  switch (state) {
+    case OperationState::kPending: return pb::Operation::PENDING;
+    case OperationState::kRunning: return pb::Operation::RUNNING;
+    case OperationState::kSucceeded: return pb::Operation::SUCCEEDED;
+    case OperationState::kFailed: return pb::Operation::FAILED;
+    case OperationState::kCancelled: return pb::Operation::CANCELLED;
+  }
+  return pb::Operation::STATE_UNSPECIFIED;
+}
+
+void OperationToProto(const OperationStatus& status, pb::Operation* out) {
+  out->set_id(status.id);
+  out->set_state(OperationStateToProto(status.state));
+  out->set_done(status.done());
+  out->set_stage(status.stage);
+  out->set_step(status.step);
+  out->set_total_steps(status.total_steps);
+  out->set_loss(status.loss);
+  out->set_eta_seconds(status.eta_seconds < 0 || !std::isfinite(status.eta_seconds) ? -1.0 : status.eta_seconds);
+  out->set_elapsed_seconds(status.elapsed_seconds);
+  if (status.state == OperationState::kFailed || status.state == OperationState::kCancelled) {
+    // A cancelled job may carry an OK error; report CANCELLED then.
+    const absl::StatusCode code = status.error.ok() && status.state == OperationState::kCancelled
+                                      ? absl::StatusCode::kCancelled
+                                      : status.error.code();
+    out->set_error_code(static_cast<int32_t>(code));
+    out->set_error_message(std::string(status.error.message()));
+  }
+  if (status.state == OperationState::kSucceeded) {
+    out->mutable_result()->set_name(status.model_name);
+    out->mutable_result()->set_version(status.result_version);
+  }
+  out->set_model_name(status.model_name);
+  out->set_created_utc(status.created_utc);
+}
+
+void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& versions, pb::ModelInfo* out) {
+  const ModelManifest& m = model.manifest;
+  out->set_name(m.name);
+  out->set_version(m.version);
+  out->clear_versions();
+  for (int64_t v : versions) out->add_versions(v);
+  out->set_kind(m.kind);
+  if (model.basis) {
+    out->set_latent_rows(model.basis->config.k2);
+    out->set_latent_cols(m.kind == "linear" ? 3 : 0);
+    for (const BasisTemplate& t : model.basis->templates) {
+      pb::TemplateInfo* info = out->add_templates();
+      info->set_category(t.category);
+      info->set_shape_name(t.shape_name);
+      info->set_vertices(t.mesh.num_vertices());
+      info->set_faces(t.mesh.num_faces());
+    }
+  }
+  out->set_config_json(m.config_json);
+  out->set_training_json(m.training_json);
+  out->set_metrics_json(m.metrics_json);
+  out->set_created_utc(m.created_utc);
+}
+
+}  // namespace meshae::server

@@ -1,0 +1,30 @@
+// Everything meshae-server is configured with; filled from the command line in main() only (DESIGN.md
+// section 10: flags are read in main, everything below takes an options struct).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "core/mesh/validation.h"
+
+namespace meshae::server {
+
+struct ServerConfig {
+  std::string listen;                 // HOST:PORT (port 0: any free port)
+  std::string model_store;
+  std::string data_root;              // empty: no server datasets
+  int workers = 2;
+  int queue = -1;                     // -1: 2 x workers
+  std::string token_file;
+  std::string tls_cert, tls_key, tls_client_ca;
+  int64_t max_message_bytes = int64_t{64} << 20;
+  int64_t max_vertices = MeshLimits{}.max_vertices;
+  int64_t max_faces = MeshLimits{}.max_faces;
+  int64_t cache_bytes = int64_t{1} << 30;
+  double rescan_seconds = 5;
+  double shutdown_grace_seconds = 10;
+  std::string log_level = "info";
+  int max_watchers = 64;
+};
+
+}  // namespace meshae::server

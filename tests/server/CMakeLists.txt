@@ -1,0 +1,1 @@
+meshae_test_suite(server_test DEPS meshae::server)
