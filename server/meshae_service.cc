@@ -348,6 +348,17 @@ absl::StatusOr<LatentCode> MeshaeServiceImpl::InputCode(const pb::LatentInput& i
   if (input.has_code()) {
     auto code = CodeFromProto(input.code(), options_.convert.max_code_entries);
     if (!code.ok()) return Annotate(code.status(), what);
+    // A code must come from the model the request names (and from its version when one is named), and be one
+    // that model can decode, also when only codes are returned.
+    if (!model.empty() && code->model != model) {
+      return absl::FailedPreconditionError(absl::StrCat(what, ": the code is from model '", code->model,
+                                                        "', the request names '", model, "'"));
+    }
+    if (version != 0 && code->model_version != version) {
+      return absl::FailedPreconditionError(absl::StrCat(what, ": the code is from version ", code->model_version,
+                                                        ", the request names version ", version));
+    }
+    if (absl::Status s = latent_->CheckCode(*code); !s.ok()) return Annotate(s, what);
     return code;
   }
   MESHAE_ASSIGN_OR_RETURN(TriMesh mesh, MeshFromProto(input.mesh(), options_.convert, what + ".mesh"));

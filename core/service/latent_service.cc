@@ -150,17 +150,9 @@ absl::StatusOr<DecodeResult> LatentService::Decode(const LatentCode& code, const
                                                    const CancelCheck& cancel) const {
   Stopwatch total;
   MESHAE_RETURN_IF_ERROR(Check(cancel));
-  if (code.model_version <= 0) {
-    return absl::InvalidArgumentError("the code names no model version; codes carry the version that made them");
-  }
+  MESHAE_RETURN_IF_ERROR(CheckCode(code));
   MESHAE_ASSIGN_OR_RETURN(const ServedModel served, Resolve(code.model, code.model_version));
   const SavedBasis& basis = *served.stored->basis;
-  if (code.values.rows() != basis.config.k2 || code.values.cols() != 3) {
-    return absl::InvalidArgumentError(absl::StrCat("code is ", code.values.rows(), " by ", code.values.cols(),
-                                                   "; model ", code.model, " v", code.model_version, " takes ",
-                                                   basis.config.k2, " by 3"));
-  }
-  if (!code.values.allFinite()) return absl::InvalidArgumentError("code has non-finite values");
   if (denormalize && (!(denormalize->scale > 0) || !std::isfinite(denormalize->scale) ||
                       !denormalize->center.allFinite())) {
     return absl::InvalidArgumentError("de-normalisation needs a finite centre and a positive finite scale");
@@ -173,6 +165,21 @@ absl::StatusOr<DecodeResult> LatentService::Decode(const LatentCode& code, const
   result.template_category = basis.templates[t].category;
   result.seconds.model = result.seconds.total = total.Seconds();
   return result;
+}
+
+absl::Status LatentService::CheckCode(const LatentCode& code) const {
+  if (code.model_version <= 0) {
+    return absl::InvalidArgumentError("the code names no model version; codes carry the version that made them");
+  }
+  MESHAE_ASSIGN_OR_RETURN(const ServedModel served, Resolve(code.model, code.model_version));
+  const SavedBasis& basis = *served.stored->basis;
+  if (code.values.rows() != basis.config.k2 || code.values.cols() != 3) {
+    return absl::InvalidArgumentError(absl::StrCat("code is ", code.values.rows(), " by ", code.values.cols(),
+                                                   "; model ", code.model, " v", code.model_version, " takes ",
+                                                   basis.config.k2, " by 3"));
+  }
+  if (!code.values.allFinite()) return absl::InvalidArgumentError("code has non-finite values");
+  return absl::OkStatus();
 }
 
 absl::StatusOr<LatentCode> LatentService::Combine(const std::vector<LatentCode>& codes,

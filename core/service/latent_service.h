@@ -101,6 +101,10 @@ class LatentService {
                                       const std::optional<SimilarityTransform>& denormalize,
                                       const CancelCheck& cancel) const;
 
+  // That `code` is one the store's model can decode: a version > 0 (InvalidArgument otherwise), a model and
+  // version the store serves (NotFound), the model's latent shape and finite values (InvalidArgument).
+  absl::Status CheckCode(const LatentCode& code) const;
+
   // sum_i weights[i] codes[i]. InvalidArgument for no codes, a weight count that differs, non-finite weights, or
   // codes of different shapes; FailedPrecondition for codes of different models or versions.
   absl::StatusOr<LatentCode> Combine(const std::vector<LatentCode>& codes, const std::vector<double>& weights) const;
