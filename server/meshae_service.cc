@@ -667,15 +667,19 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::Train(grpc::CallbackServerContext* 
 
 // ---------------------------------------------------------------------------------------------- Operations
 
-grpc::ServerUnaryReactor* MeshaeServiceImpl::GetOperation(grpc::CallbackServerContext* context,
-                                                          const pb::GetOperationRequest* request,
-                                                          pb::Operation* response) {
-  CallLog log("GetOperation", context);
+namespace {
+
+// GetOperation and CancelOperation: cheap, inline, the same checks and answer; only the jobs call differs.
+template <typename JobsCall>
+grpc::ServerUnaryReactor* AnswerOperation(const char* method, grpc::CallbackServerContext* context,
+                                          const BearerAuth& auth, const pb::GetOperationRequest& request,
+                                          pb::Operation* response, const JobsCall& call) {
+  MeshaeServiceImpl::CallLog log(method, context);
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  grpc::Status status = auth_.Check(*context);
+  grpc::Status status = auth.Check(*context);
   if (status.ok()) {
-    auto op = request->id().empty() ? absl::StatusOr<OperationStatus>(absl::InvalidArgumentError("id is empty"))
-                                    : jobs_->Get(request->id());
+    auto op = request.id().empty() ? absl::StatusOr<OperationStatus>(absl::InvalidArgumentError("id is empty"))
+                                   : call(request.id());
     if (op.ok()) OperationToProto(*op, response);
     status = ToGrpcStatus(op.status());
   }
@@ -683,20 +687,20 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::GetOperation(grpc::CallbackServerCo
   return reactor;
 }
 
+}  // namespace
+
+grpc::ServerUnaryReactor* MeshaeServiceImpl::GetOperation(grpc::CallbackServerContext* context,
+                                                          const pb::GetOperationRequest* request,
+                                                          pb::Operation* response) {
+  return AnswerOperation("GetOperation", context, auth_, *request, response,
+                         [this](const std::string& id) { return jobs_->Get(id); });
+}
+
 grpc::ServerUnaryReactor* MeshaeServiceImpl::CancelOperation(grpc::CallbackServerContext* context,
                                                              const pb::GetOperationRequest* request,
                                                              pb::Operation* response) {
-  CallLog log("CancelOperation", context);
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  grpc::Status status = auth_.Check(*context);
-  if (status.ok()) {
-    auto op = request->id().empty() ? absl::StatusOr<OperationStatus>(absl::InvalidArgumentError("id is empty"))
-                                    : jobs_->Cancel(request->id());
-    if (op.ok()) OperationToProto(*op, response);
-    status = ToGrpcStatus(op.status());
-  }
-  FinishUnary(reactor, log, status);
-  return reactor;
+  return AnswerOperation("CancelOperation", context, auth_, *request, response,
+                         [this](const std::string& id) { return jobs_->Cancel(id); });
 }
 
 grpc::ServerWriteReactor<pb::Operation>* MeshaeServiceImpl::WatchOperation(grpc::CallbackServerContext* context,
