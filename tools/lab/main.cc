@@ -1,9 +1,13 @@
 // meshae-lab: the offline tool for meshae's numerical core (no server involved).
 #include <CLI/CLI.hpp>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
 
 #include "tools/lab/commands.h"
 
 int main(int argc, char** argv) {
+  // Logs (e.g. the model store's) go to stderr: stdout carries the commands' results, often JSON.
+  spdlog::set_default_logger(spdlog::stderr_color_mt("meshae-lab"));
   CLI::App app{"meshae-lab: offline tools for meshae (spectra, validation, conversion, synthetic data)"};
   app.require_subcommand(1);
   int exit_code = 0;
