@@ -67,41 +67,29 @@ std::vector<int> SpreadColumns(int available, int wanted) {
   return cols;
 }
 
-// What the descriptor fits share: the WKS coefficients and, when the orientation term is used, the operators.
+// What the descriptor fits share: the two sides' WKS coefficients and, when the orientation term is used, their
+// operators.
 struct FitProblem {
-  Eigen::MatrixXd A, B;          // k by d, source and target WKS coefficients
+  const Eigen::MatrixXd& A;      // k by d, source WKS coefficients
+  const Eigen::MatrixXd& B;      // k by d, target
   OperatorCommutativityTerm term;  // weight 0; operators empty when no orientation term is used
   double operator_norm = 0;      // mean over the two shapes of sum_i ||O_i||^2
 };
 
-absl::StatusOr<FitProblem> MakeFitProblem(const TriMesh& source, const MeshOperators& source_ops,
-                                          const Eigen::MatrixXd& source_wks, const TriMesh& target,
-                                          const MeshOperators& target_ops, const Eigen::MatrixXd& target_wks,
-                                          const AxiomaticMatchOptions& options, bool with_orientation) {
-  const int k = options.k_descriptor_fit;
-  FitProblem problem;
-  MESHAE_ASSIGN_OR_RETURN(problem.A, ProjectOntoBasis(source_ops.evecs, source_ops.mass, source_wks, k));
-  MESHAE_ASSIGN_OR_RETURN(problem.B, ProjectOntoBasis(target_ops.evecs, target_ops.mass, target_wks, k));
-  if (!with_orientation) return problem;
-  if (options.orientation_descriptors < 1) {
-    return absl::InvalidArgumentError(absl::StrCat("MatchAxiomatic: orientation_descriptors must be >= 1, got ",
-                                                   options.orientation_descriptors));
-  }
-  const std::vector<int> cols = SpreadColumns(static_cast<int>(source_wks.cols()), options.orientation_descriptors);
-  MESHAE_ASSIGN_OR_RETURN(problem.term.source_operators,
-                          OrientationOperators(source, source_ops.evecs.leftCols(k), source_wks(Eigen::all, cols)));
-  MESHAE_ASSIGN_OR_RETURN(problem.term.target_operators,
-                          OrientationOperators(target, target_ops.evecs.leftCols(k), target_wks(Eigen::all, cols)));
-  for (size_t i = 0; i < cols.size(); ++i) {
+FitProblem MakeFitProblem(const MatchSide& source, const MatchSide& target) {
+  FitProblem problem{source.coefficients, target.coefficients, {}, 0};
+  if (source.orientation_operators.empty() || target.orientation_operators.empty()) return problem;
+  for (size_t i = 0; i < source.orientation_operators.size(); ++i) {
     problem.operator_norm +=
-        0.5 * (problem.term.source_operators[i].squaredNorm() + problem.term.target_operators[i].squaredNorm());
+        0.5 * (source.orientation_operators[i].squaredNorm() + target.orientation_operators[i].squaredNorm());
   }
   if (!(problem.operator_norm > 0) || !std::isfinite(problem.operator_norm)) {
     // Constant descriptors have no gradient, so there is no orientation information to add.
-    problem.term.source_operators.clear();
-    problem.term.target_operators.clear();
     problem.operator_norm = 0;
+    return problem;
   }
+  problem.term.source_operators = source.orientation_operators;
+  problem.term.target_operators = target.orientation_operators;
   return problem;
 }
 
@@ -160,22 +148,17 @@ absl::StatusOr<Eigen::MatrixXd> InducedMap(const Eigen::MatrixXd& C, const MeshO
   return FunctionalMapFromPointMap(map, source_ops.evecs, target_ops.evecs, target_ops.mass, k, k);
 }
 
-}  // namespace
 
-absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const TriMesh& source, const MeshOperators& source_ops,
-                                              const TriMesh& target, const MeshOperators& target_ops,
-                                              const AxiomaticMatchOptions& options) {
+absl::Status CheckMatchOptions(const AxiomaticMatchOptions& options) {
   if (options.k_descriptor_fit < 1 || options.zoomout.k_end < options.k_descriptor_fit) {
     return absl::InvalidArgumentError(absl::StrCat("MatchAxiomatic: need 1 <= k_descriptor_fit <= zoomout.k_end, got ",
                                                    options.k_descriptor_fit, " and ", options.zoomout.k_end));
   }
-  std::vector<double> weights = {options.orientation_weight};
-  if (options.orientation_weight > 0) {
-    for (double w : options.extra_orientation_weights) {
-      if (std::find(weights.begin(), weights.end(), w) == weights.end()) weights.push_back(w);
-    }
+  if (!(options.orientation_weight >= 0) || !std::isfinite(options.orientation_weight)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("MatchAxiomatic: orientation weights must be >= 0, got ", options.orientation_weight));
   }
-  for (double w : weights) {
+  for (double w : options.extra_orientation_weights) {
     if (!(w >= 0) || !std::isfinite(w)) {
       return absl::InvalidArgumentError(absl::StrCat("MatchAxiomatic: orientation weights must be >= 0, got ", w));
     }
@@ -184,27 +167,81 @@ absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const TriMesh& source, const MeshO
     return absl::InvalidArgumentError(
         absl::StrCat("MatchAxiomatic: zoomout_samples must be >= 0, got ", options.zoomout_samples));
   }
+  if (options.orientation_weight > 0 && options.orientation_descriptors < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("MatchAxiomatic: orientation_descriptors must be >= 1, got ",
+                                                   options.orientation_descriptors));
+  }
+  return absl::OkStatus();
+}
+
+// The options a MatchSide depends on, to refuse a side prepared under others.
+bool SameSideOptions(const AxiomaticMatchOptions& a, const AxiomaticMatchOptions& b) {
+  return a.k_descriptor_fit == b.k_descriptor_fit && a.wks.num_energies == b.wks.num_energies &&
+         a.wks.sigma_factor == b.wks.sigma_factor && a.wks.min_eigenvalue == b.wks.min_eigenvalue &&
+         (a.orientation_weight > 0) == (b.orientation_weight > 0) &&
+         a.orientation_descriptors == b.orientation_descriptors && a.zoomout_samples == b.zoomout_samples;
+}
+
+}  // namespace
+
+absl::StatusOr<MatchSide> PrepareMatchSide(const TriMesh& mesh, const MeshOperators& ops,
+                                           const AxiomaticMatchOptions& options) {
+  MESHAE_RETURN_IF_ERROR(CheckMatchOptions(options));
+  MESHAE_RETURN_IF_ERROR(CheckInputs(mesh, ops, options, "matched"));
+  MatchSide side;
+  side.options = options;
+  side.num_vertices = mesh.num_vertices();
+  const int k = options.k_descriptor_fit;
+  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd wks,
+                          WaveKernelSignature(ops.evals, ops.evecs, ops.mass, options.wks));
+  MESHAE_ASSIGN_OR_RETURN(side.coefficients, ProjectOntoBasis(ops.evecs, ops.mass, wks, k));
+  if (options.orientation_weight > 0) {
+    const std::vector<int> cols = SpreadColumns(static_cast<int>(wks.cols()), options.orientation_descriptors);
+    MESHAE_ASSIGN_OR_RETURN(side.orientation_operators,
+                            OrientationOperators(mesh, ops.evecs.leftCols(k), wks(Eigen::all, cols)));
+  }
+  if (options.zoomout_samples > 0) {
+    // A mesh with fewer vertices than samples is sampled whole (every vertex once).
+    const int count = static_cast<int>(std::min<int64_t>(options.zoomout_samples, mesh.num_vertices()));
+    MESHAE_ASSIGN_OR_RETURN(side.samples, FarthestPointSampling(mesh.V, count));
+  }
+  return side;
+}
+
+absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const TriMesh& source, const MeshOperators& source_ops,
+                                              const TriMesh& target, const MeshOperators& target_ops,
+                                              const AxiomaticMatchOptions& options) {
+  MESHAE_RETURN_IF_ERROR(CheckMatchOptions(options));
   MESHAE_RETURN_IF_ERROR(CheckInputs(source, source_ops, options, "source"));
+  MESHAE_ASSIGN_OR_RETURN(const MatchSide source_side, PrepareMatchSide(source, source_ops, options));
+  return MatchAxiomatic(source_side, source_ops, target, target_ops, options);
+}
+
+absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const MatchSide& source_side, const MeshOperators& source_ops,
+                                              const TriMesh& target, const MeshOperators& target_ops,
+                                              const AxiomaticMatchOptions& options) {
+  MESHAE_RETURN_IF_ERROR(CheckMatchOptions(options));
+  if (!SameSideOptions(source_side.options, options)) {
+    return absl::InvalidArgumentError("MatchAxiomatic: the source side was prepared under other options");
+  }
+  if (source_side.num_vertices != source_ops.num_vertices()) {
+    return absl::InvalidArgumentError("MatchAxiomatic: the source side and operators describe different meshes");
+  }
   MESHAE_RETURN_IF_ERROR(CheckInputs(target, target_ops, options, "target"));
+  std::vector<double> weights = {options.orientation_weight};
+  if (options.orientation_weight > 0) {
+    for (double w : options.extra_orientation_weights) {
+      if (std::find(weights.begin(), weights.end(), w) == weights.end()) weights.push_back(w);
+    }
+  }
 
   AxiomaticMatch match;
   Stopwatch watch;
-  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd source_wks,
-                          WaveKernelSignature(source_ops.evals, source_ops.evecs, source_ops.mass, options.wks));
-  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd target_wks,
-                          WaveKernelSignature(target_ops.evals, target_ops.evecs, target_ops.mass, options.wks));
-  MESHAE_ASSIGN_OR_RETURN(const FitProblem problem,
-                          MakeFitProblem(source, source_ops, source_wks, target, target_ops, target_wks, options,
-                                         options.orientation_weight > 0));
+  MESHAE_ASSIGN_OR_RETURN(const MatchSide target_side, PrepareMatchSide(target, target_ops, options));
+  const FitProblem problem = MakeFitProblem(source_side, target_side);
   ZoomOutSamples samples;
-  if (options.zoomout_samples > 0) {
-    // A mesh with fewer vertices than samples is sampled whole (every vertex once).
-    const auto count = [&](const TriMesh& mesh) {
-      return static_cast<int>(std::min<int64_t>(options.zoomout_samples, mesh.num_vertices()));
-    };
-    MESHAE_ASSIGN_OR_RETURN(samples.source, FarthestPointSampling(source.V, count(source)));
-    MESHAE_ASSIGN_OR_RETURN(samples.target, FarthestPointSampling(target.V, count(target)));
-  }
+  samples.source = source_side.samples;
+  samples.target = target_side.samples;
   double best_score = std::numeric_limits<double>::infinity();
   for (double w : weights) {
     MESHAE_ASSIGN_OR_RETURN(Eigen::MatrixXd C, FitAtWeight(problem, source_ops, target_ops, w, options));

@@ -4,6 +4,7 @@
 // docs/benchmarks.md for its measured effect.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include <Eigen/Core>
@@ -85,10 +86,28 @@ AxiomaticMatchOptions RecommendedAxiomaticMatchOptions();
 // when the orientation term uses them (the gradients cost as much again as the Laplacian).
 MeshOperatorOptions MatchingOperatorOptions(const AxiomaticMatchOptions& options, int threads = 1);
 
+// What matching needs of one shape that does not depend on the other: its WKS coefficients, orientation operators
+// and ZoomOut samples. A server prepares each template's side once per model version instead of once per request
+// (about 0.15 s of a 5k-vertex match). A side is valid only under the options it was prepared with (checked).
+struct MatchSide {
+  AxiomaticMatchOptions options;
+  int64_t num_vertices = 0;
+  Eigen::MatrixXd coefficients;                        // k_descriptor_fit by #WKS columns: Phi^+ WKS
+  std::vector<Eigen::MatrixXd> orientation_operators;  // empty without the orientation term
+  std::vector<int> samples;                            // ZoomOut samples; empty for exact ZoomOut
+};
+absl::StatusOr<MatchSide> PrepareMatchSide(const TriMesh& mesh, const MeshOperators& ops,
+                                           const AxiomaticMatchOptions& options);
+
 // Both meshes area-normalised, with operators of at least zoomout.k_end eigenpairs (frames/normals are needed
 // when orientation_weight > 0). InvalidArgument naming the problem for inconsistent inputs.
 absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const TriMesh& source, const MeshOperators& source_ops,
                                               const TriMesh& target, const MeshOperators& target_ops,
                                               const AxiomaticMatchOptions& options = {});
+// The same with the source's side prepared beforehand (PrepareMatchSide with the same options and operators):
+// identical results. InvalidArgument for a side prepared under other options or for another mesh.
+absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const MatchSide& source_side, const MeshOperators& source_ops,
+                                              const TriMesh& target, const MeshOperators& target_ops,
+                                              const AxiomaticMatchOptions& options);
 
 }  // namespace meshae

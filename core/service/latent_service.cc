@@ -48,23 +48,32 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
     return absl::FailedPreconditionError(absl::StrCat("model ", model, " v", stored->manifest.version, " is of kind '",
                                                       stored->manifest.kind, "', which this server cannot serve"));
   }
-  ServedModel served{stored, nullptr};
+  ServedModel served{stored, nullptr, nullptr};
   {
     std::lock_guard<std::mutex> lock(codecs_mutex_);
     if (auto it = codecs_.find(stored->directory); it != codecs_.end()) {
-      served.codec = it->second;
+      served.codec = it->second.codec;
+      served.template_sides = it->second.template_sides;
       return served;
     }
   }
   MESHAE_ASSIGN_OR_RETURN(const CodecDetail detail, DetailOf(*stored));
   MESHAE_ASSIGN_OR_RETURN(LinearCodecModel codec, LinearCodecModel::Create(stored->basis, detail));
-  auto shared = std::make_shared<const LinearCodecModel>(std::move(codec));
+  auto sides = std::make_shared<std::vector<MatchSide>>();
+  for (const BasisTemplate& t : stored->basis->templates) {
+    absl::StatusOr<MatchSide> side = PrepareMatchSide(t.mesh, t.operators, options_.match);
+    if (!side.ok()) return Annotate(side.status(), absl::StrCat("template '", t.category, "'"));
+    sides->push_back(*std::move(side));
+  }
+  Prepared prepared{std::make_shared<const LinearCodecModel>(std::move(codec)), std::move(sides)};
   std::lock_guard<std::mutex> lock(codecs_mutex_);
   // Versions the store no longer serves drop out here, so the map stays as small as the store.
   for (auto it = codecs_.begin(); it != codecs_.end();) {
-    it = it->second.use_count() == 1 && it->first != stored->directory ? codecs_.erase(it) : std::next(it);
+    it = it->second.codec.use_count() == 1 && it->first != stored->directory ? codecs_.erase(it) : std::next(it);
   }
-  served.codec = codecs_.emplace(stored->directory, std::move(shared)).first->second;
+  const Prepared& kept = codecs_.emplace(stored->directory, std::move(prepared)).first->second;
+  served.codec = kept.codec;
+  served.template_sides = kept.template_sides;
   return served;
 }
 
@@ -122,7 +131,7 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
     MESHAE_RETURN_IF_ERROR(Check(cancel));
     const BasisTemplate& tmpl = basis.templates[t];
     absl::StatusOr<AxiomaticMatch> match =
-        MatchAxiomatic(tmpl.mesh, tmpl.operators, prepared.mesh, *prepared.ops, options_.match);
+        MatchAxiomatic((*served.template_sides)[t], tmpl.operators, prepared.mesh, *prepared.ops, options_.match);
     if (!match.ok()) return Annotate(match.status(), absl::StrCat("matching to template '", tmpl.category, "'"));
     const double score = match->quality.selection_score();
     if (score < best_score || best_map.empty()) {

@@ -117,6 +117,8 @@ class LatentService {
   struct ServedModel {
     std::shared_ptr<const StoredModel> stored;
     std::shared_ptr<const LinearCodecModel> codec;
+    // Each template's side of the match (PrepareMatchSide under options().match), prepared once per version.
+    std::shared_ptr<const std::vector<MatchSide>> template_sides;
   };
   absl::StatusOr<ServedModel> Resolve(const std::string& model, int64_t version) const;
 
@@ -139,7 +141,11 @@ class LatentService {
   const LatentServiceOptions options_;
   mutable std::mutex codecs_mutex_;
   // Keyed by the StoredModel's directory: a version's codec lives as long as the store serves it.
-  mutable std::map<std::string, std::shared_ptr<const LinearCodecModel>> codecs_;
+  struct Prepared {
+    std::shared_ptr<const LinearCodecModel> codec;
+    std::shared_ptr<const std::vector<MatchSide>> template_sides;
+  };
+  mutable std::map<std::string, Prepared> codecs_;
 };
 
 }  // namespace meshae

@@ -2,7 +2,8 @@
 // Encode latency of the served pipeline (core/service/latent_service.h, the code path behind the Encode RPC,
 // without the network): a linear model is trained on the split's train shapes into a temporary store, then
 //   - unseen: each of N test shapes encoded once with an empty operator cache (operators + matching to every
-//     template + pooling: what a mesh of never-seen connectivity costs);
+//     template + pooling: what a mesh of never-seen connectivity costs); the model is resolved and its
+//     templates' match sides prepared before timing, as a running server has them;
 //   - cached: one test shape encoded N times with its operators cached (matching + pooling only).
 // Reports p50 / p99 / mean seconds and throughput (1 / mean, one request at a time), the stage split, and the
 // Draco wire size and round-trip error of the test meshes against OBJ text.
@@ -90,11 +91,14 @@ int RunBenchEncode(BenchEncodeOptions options) {
     meshes.push_back(*std::move(mesh));
   }
 
-  // Unseen: a fresh cache per call, so nothing about the mesh is known beforehand.
+  // One service, as in the server: the model and its templates' match sides are prepared once, before timing.
+  OperatorCache cache;
+  LatentService service(store->get(), &cache);
+  if (absl::Status s = service.Resolve("bench", 0).status(); !s.ok()) return Fail(s);
+  // Unseen: the operator cache emptied before every call, so nothing about the mesh is known beforehand.
   std::vector<double> unseen, unseen_operators, unseen_match;
   for (int i = 0; i < options.unseen; ++i) {
-    OperatorCache cache;
-    LatentService service(store->get(), &cache);
+    cache.ClearMemory();
     const TriMesh& mesh = meshes[i % meshes.size()];
     Stopwatch watch;
     absl::StatusOr<EncodeResult> r = service.Encode("bench", 0, mesh, "", nullptr);
@@ -106,8 +110,6 @@ int RunBenchEncode(BenchEncodeOptions options) {
                  r->seconds.operators, r->seconds.match);
   }
   // Cached: the same mesh again and again.
-  OperatorCache cache;
-  LatentService service(store->get(), &cache);
   if (absl::StatusOr<EncodeResult> warm = service.Encode("bench", 0, meshes.front(), "", nullptr); !warm.ok()) {
     return Fail(warm.status());
   }

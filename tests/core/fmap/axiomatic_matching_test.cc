@@ -153,6 +153,32 @@ TEST(MatchAxiomaticTest, SelfMatchHasPerfectQuality) {
   EXPECT_LT(m.quality.orthogonality_error, 1e-10);
 }
 
+// A side prepared once (what the server keeps per template) gives exactly the result of matching from scratch.
+TEST(MatchAxiomaticTest, PreparedSourceSideGivesTheSameMatch) {
+  const ShapePose pose = RandomPose(ShapeCategory::kQuadruped, 4);
+  const SpectralTestShape s = MakeSpectralTestShape(pose, 1100, 41, 50);
+  const SyntheticShape t = MovedRemesh(pose, 1300, 42, 0.5);
+  MeshOperatorOptions op_options;
+  op_options.k_eig = 50;
+  const MeshOperators t_ops = ComputeMeshOperators(t.mesh, op_options).value();
+  AxiomaticMatchOptions options = SmallOptions();
+  options.orientation_weight = kRecommendedOrientationWeight;
+  options.extra_orientation_weights = {0.5};
+  options.zoomout_samples = 300;
+  const AxiomaticMatch direct = MatchAxiomatic(s.shape.mesh, s.ops, t.mesh, t_ops, options).value();
+  const MatchSide side = PrepareMatchSide(s.shape.mesh, s.ops, options).value();
+  const AxiomaticMatch prepared = MatchAxiomatic(side, s.ops, t.mesh, t_ops, options).value();
+  EXPECT_EQ(prepared.target_to_source, direct.target_to_source);
+  EXPECT_EQ(prepared.candidate_scores, direct.candidate_scores);
+  EXPECT_TRUE(prepared.C_source_to_target.isApprox(direct.C_source_to_target, 0));
+  // A side prepared under other options, or used with another shape's operators, is refused.
+  AxiomaticMatchOptions other = options;
+  other.zoomout_samples = 200;
+  EXPECT_EQ(MatchAxiomatic(side, s.ops, t.mesh, t_ops, other).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(MatchAxiomatic(side, t_ops, t.mesh, t_ops, options).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
 TEST(MatchAxiomaticTest, BadInputsAreInvalidArgument) {
   const ShapePose pose = RandomPose(ShapeCategory::kWorm, 1);
   const SpectralTestShape s = MakeSpectralTestShape(pose, 600, 1, 50);
