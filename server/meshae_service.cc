@@ -454,12 +454,18 @@ absl::Status MeshaeServiceImpl::ComputeCombination(grpc::CallbackServerContext* 
 
 namespace {
 
+// The common part of Interpolate and Combine: refuse at once (auth or request checks), else compute every item on
+// the pool and write them in order; a full queue or a shutdown finishes the stream with its status.
 template <typename Compute>
-void StartStream(WorkerPool* pool, std::shared_ptr<MeshaeServiceImpl::CallLog> log, Compute compute,
-                 std::function<void(std::vector<pb::DecodedItem>)> send,
-                 std::function<void(const grpc::Status&)> finish) {
+MeshaeServiceImpl::ItemStream* StartItemStream(WorkerPool* pool, MeshaeServiceImpl::ItemStream* stream,
+                                                const grpc::Status& denied,
+                                                const absl::Status& check, Compute compute) {
+  if (!denied.ok() || !check.ok()) {
+    stream->FinishWith(denied.ok() ? ToGrpcStatus(check) : denied);
+    return stream;
+  }
   const bool queued = pool->TrySubmit(
-      [compute = std::move(compute), send, finish] {
+      [compute = std::move(compute), stream] {
         std::vector<pb::DecodedItem> items;
         absl::Status status;
         try {
@@ -467,10 +473,11 @@ void StartStream(WorkerPool* pool, std::shared_ptr<MeshaeServiceImpl::CallLog> l
         } catch (const std::exception& e) {
           status = absl::InternalError(absl::StrCat("unexpected error: ", e.what()));
         }
-        if (status.ok()) send(std::move(items)); else finish(ToGrpcStatus(status));
+        if (status.ok()) stream->Send(std::move(items)); else stream->FinishWith(ToGrpcStatus(status));
       },
-      [finish] { finish(kShuttingDown); });
-  if (!queued) finish(BusyStatus(*pool));
+      [stream] { stream->FinishWith(kShuttingDown); });
+  if (!queued) stream->FinishWith(BusyStatus(*pool));
+  return stream;
 }
 
 }  // namespace
@@ -490,18 +497,9 @@ grpc::ServerWriteReactor<pb::DecodedItem>* MeshaeServiceImpl::Interpolate(grpc::
     check = absl::InvalidArgumentError("model name is required");
   }
   if (check.ok()) check = PositionBits(request->draco()).status();
-  if (!denied.ok() || !check.ok()) {
-    stream->FinishWith(denied.ok() ? ToGrpcStatus(check) : denied);
-    return stream;
-  }
-  StartStream(
-      pool_, log,
-      [this, context, request](std::vector<pb::DecodedItem>* items) {
-        return ComputeInterpolation(context, *request, items);
-      },
-      [stream](std::vector<pb::DecodedItem> items) { stream->Send(std::move(items)); },
-      [stream](const grpc::Status& status) { stream->FinishWith(status); });
-  return stream;
+  return StartItemStream(pool_, stream, denied, check, [this, context, request](std::vector<pb::DecodedItem>* items) {
+    return ComputeInterpolation(context, *request, items);
+  });
 }
 
 grpc::ServerWriteReactor<pb::DecodedItem>* MeshaeServiceImpl::Combine(grpc::CallbackServerContext* context,
@@ -535,18 +533,9 @@ grpc::ServerWriteReactor<pb::DecodedItem>* MeshaeServiceImpl::Combine(grpc::Call
     if (!any_code) check = absl::InvalidArgumentError("model name is required");
   }
   if (check.ok()) check = PositionBits(request->draco()).status();
-  if (!denied.ok() || !check.ok()) {
-    stream->FinishWith(denied.ok() ? ToGrpcStatus(check) : denied);
-    return stream;
-  }
-  StartStream(
-      pool_, log,
-      [this, context, request](std::vector<pb::DecodedItem>* items) {
-        return ComputeCombination(context, *request, items);
-      },
-      [stream](std::vector<pb::DecodedItem> items) { stream->Send(std::move(items)); },
-      [stream](const grpc::Status& status) { stream->FinishWith(status); });
-  return stream;
+  return StartItemStream(pool_, stream, denied, check, [this, context, request](std::vector<pb::DecodedItem>* items) {
+    return ComputeCombination(context, *request, items);
+  });
 }
 
 // ---------------------------------------------------------------------------------------------------- Match

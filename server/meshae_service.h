@@ -65,9 +65,10 @@ class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {
 
   // Per-call bookkeeping (request id, method, peer, start time) and the one log line at the end.
   struct CallLog;
+  // The writer of Interpolate's and Combine's streamed items (defined in the .cc).
+  class ItemStream;
 
  private:
-  class ItemStream;
   class WatchStream;
 
   // Runs `work` (which returns the call's status) on the pool and finishes the unary call with it; answers

@@ -1,8 +1,6 @@
 #include "core/model/basis_builder.h"
 
 #include <algorithm>
-#include <chrono>
-#include <ctime>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -12,21 +10,13 @@
 #include "absl/strings/str_cat.h"
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
+#include "core/common/utc_time.h"
 #include "core/data/dataset_ground_truth.h"
 #include "core/fmap/map_network.h"
 #include "core/mesh/normalization.h"
 
 namespace meshae {
 namespace {
-
-std::string UtcNow() {
-  const std::time_t now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  char buffer[32];
-  std::strftime(buffer, sizeof(buffer), "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buffer;
-}
 
 absl::Status Report(const BasisBuildProgressCallback& progress, const char* stage, int64_t step, int64_t total,
                     const std::string& item) {
@@ -246,7 +236,7 @@ absl::StatusOr<BuiltBasis> BuildLatentBasis(const Dataset& dataset, const std::v
   saved.config.num_edges = report.edges;
   saved.config.consistency_error = basis.consistency_error;
   saved.config.clb_constraint_error = basis.clb.constraint_error;
-  saved.config.created_utc = UtcNow();
+  saved.config.created_utc = UtcTimestamp();
   saved.limit_eigenvalues = basis.cclb.limit_eigenvalues;
   for (size_t c = 0; c < categories.size(); ++c) {
     const int i = category_templates[c];

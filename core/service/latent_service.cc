@@ -159,8 +159,7 @@ absl::StatusOr<DecodeResult> LatentService::Decode(const LatentCode& code, const
                                                    const CancelCheck& cancel) const {
   Stopwatch total;
   MESHAE_RETURN_IF_ERROR(Check(cancel));
-  MESHAE_RETURN_IF_ERROR(CheckCode(code));
-  MESHAE_ASSIGN_OR_RETURN(const ServedModel served, Resolve(code.model, code.model_version));
+  MESHAE_ASSIGN_OR_RETURN(const ServedModel served, ResolveCode(code));
   const SavedBasis& basis = *served.stored->basis;
   if (denormalize && (!(denormalize->scale > 0) || !std::isfinite(denormalize->scale) ||
                       !denormalize->center.allFinite())) {
@@ -176,7 +175,9 @@ absl::StatusOr<DecodeResult> LatentService::Decode(const LatentCode& code, const
   return result;
 }
 
-absl::Status LatentService::CheckCode(const LatentCode& code) const {
+absl::Status LatentService::CheckCode(const LatentCode& code) const { return ResolveCode(code).status(); }
+
+absl::StatusOr<LatentService::ServedModel> LatentService::ResolveCode(const LatentCode& code) const {
   if (code.model_version <= 0) {
     return absl::InvalidArgumentError("the code names no model version; codes carry the version that made them");
   }
@@ -188,7 +189,7 @@ absl::Status LatentService::CheckCode(const LatentCode& code) const {
                                                    basis.config.k2, " by 3"));
   }
   if (!code.values.allFinite()) return absl::InvalidArgumentError("code has non-finite values");
-  return absl::OkStatus();
+  return served;
 }
 
 absl::StatusOr<LatentCode> LatentService::Combine(const std::vector<LatentCode>& codes,

@@ -135,6 +135,8 @@ class LatentService {
   absl::StatusOr<PreparedMesh> Prepare(const TriMesh& mesh, const MeshOperatorOptions& op_options,
                                        const char* which) const;
   MeshOperatorOptions OperatorOptionsFor(const SavedBasis* basis) const;
+  // CheckCode's checks, returning the model that will decode the code.
+  absl::StatusOr<ServedModel> ResolveCode(const LatentCode& code) const;
 
   ModelStore* store_;
   OperatorCache* cache_;

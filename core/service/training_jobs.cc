@@ -1,6 +1,5 @@
 #include "core/service/training_jobs.h"
 
-#include <ctime>
 #include <filesystem>
 #include <random>
 #include <utility>
@@ -11,19 +10,11 @@
 #include "absl/strings/str_format.h"
 #include "core/common/file_util.h"
 #include "core/common/status_macros.h"
+#include "core/common/utc_time.h"
 #include "core/data/dataset.h"
 
 namespace meshae {
 namespace {
-
-std::string UtcNow() {
-  const std::time_t now = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&now, &tm);
-  char buffer[32];
-  std::strftime(buffer, sizeof(buffer), "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buffer;
-}
 
 double SecondsBetween(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
@@ -72,7 +63,7 @@ absl::StatusOr<OperationStatus> TrainingJobs::Start(TrainSpec spec) {
   job->status.id = absl::StrFormat("op-%d-%08x", next_id_++, rd());
   job->status.model_name = spec.model_name;
   job->status.stage = "queued";
-  job->status.created_utc = UtcNow();
+  job->status.created_utc = UtcTimestamp();
   job->status.revision = 1;
   job->started = job->stage_started = std::chrono::steady_clock::now();
   job->spec = std::move(spec);
@@ -246,7 +237,7 @@ absl::Status TrainingJobs::RunStages(const std::shared_ptr<Job>& job) {
   ModelManifest manifest;
   manifest.name = spec.model_name;
   manifest.kind = spec.kind;
-  manifest.created_utc = UtcNow();
+  manifest.created_utc = UtcTimestamp();
   manifest.config_json = nlohmann::json{{"k1", build.k1},
                                         {"k2", build.k2},
                                         {"maps", PointMapSourceName(build.maps)},

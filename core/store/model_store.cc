@@ -7,7 +7,6 @@
 
 #include <cerrno>
 #include <cstring>
-#include <ctime>
 #include <filesystem>
 #include <set>
 #include <system_error>
@@ -21,6 +20,7 @@
 #include "core/common/content_hash.h"
 #include "core/common/file_util.h"
 #include "core/common/status_macros.h"
+#include "core/common/utc_time.h"
 #include "spdlog/spdlog.h"
 
 // Choices made here (see also model_store.h):
@@ -151,15 +151,6 @@ absl::StatusOr<Json> ParseObjectSection(const std::string& text, const std::stri
   if (j.is_discarded()) return absl::InvalidArgumentError(absl::StrCat(what, " is not valid JSON"));
   if (!j.is_object()) return absl::InvalidArgumentError(absl::StrCat(what, " must be a JSON object"));
   return j;
-}
-
-std::string UtcNow() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  ::gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
 }
 
 struct FileEntry {
@@ -599,7 +590,7 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Publish(ModelMani
   MESHAE_ASSIGN_OR_RETURN(const Json training, ParseObjectSection(manifest.training_json, "manifest training"));
   MESHAE_ASSIGN_OR_RETURN(const Json metrics, ParseObjectSection(manifest.metrics_json, "manifest metrics"));
   MESHAE_RETURN_IF_ERROR(CheckSavedBasis(basis));
-  if (manifest.created_utc.empty()) manifest.created_utc = UtcNow();
+  if (manifest.created_utc.empty()) manifest.created_utc = UtcTimestamp();
 
   std::lock_guard<std::mutex> publish_lock(publish_mutex_);
   const std::string model_dir = JoinPath(root_, manifest.name);

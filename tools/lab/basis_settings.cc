@@ -18,7 +18,7 @@ void AddBasisFlags(CLI::App* cmd, BasisFlags& flags) {
   cmd->add_flag("!--joint-clb", flags.build.align_categories,
                 "one joint CLB eigenproblem over all categories instead of per-category CLBs aligned through "
                 "the template links");
-  flags.build.match = LabMatchDefaults();
+  flags.build.match = RecommendedAxiomaticMatchOptions();
   AddAxiomaticMatchFlags(cmd, flags.build.match);
 }
 

@@ -32,7 +32,7 @@ struct MatchOptions {
   std::string out_path;
   bool json = false;
   int threads = 1;
-  AxiomaticMatchOptions match = LabMatchDefaults();
+  AxiomaticMatchOptions match = RecommendedAxiomaticMatchOptions();
 };
 
 struct PreparedMesh {
@@ -65,7 +65,7 @@ std::string FormatMap(const std::vector<int>& target_to_source) {
 
 int RunMatch(const MatchOptions& options) {
   Stopwatch total, stage;
-  const MeshOperatorOptions op_options = OperatorOptionsForMatching(options.match, options.threads);
+  const MeshOperatorOptions op_options = MatchingOperatorOptions(options.match, options.threads);
   absl::StatusOr<PreparedMesh> source = Prepare(options.source_path, op_options);
   if (!source.ok()) return Fail(source.status(), options.source_path);
   absl::StatusOr<PreparedMesh> target = Prepare(options.target_path, op_options);

@@ -45,7 +45,7 @@ struct MatchEvalOptions {
   std::string geodesic = "dijkstra";
   bool json = false;
   int threads = 1;
-  AxiomaticMatchOptions match = LabMatchDefaults();
+  AxiomaticMatchOptions match = RecommendedAxiomaticMatchOptions();
 };
 
 struct PairResult {
@@ -158,7 +158,7 @@ int RunMatchEval(const MatchEvalOptions& options) {
   if (options.limit > 0 && pairs->size() > static_cast<size_t>(options.limit)) pairs->resize(options.limit);
   if (pairs->empty()) return Fail(absl::InvalidArgumentError("no pairs to evaluate"), options.pairs_path);
 
-  const MeshOperatorOptions op_options = OperatorOptionsForMatching(options.match, options.threads);
+  const MeshOperatorOptions op_options = MatchingOperatorOptions(options.match, options.threads);
   ShapeStore store(*dataset, op_options);
   std::vector<PairResult> results;
   for (size_t i = 0; i < pairs->size(); ++i) {

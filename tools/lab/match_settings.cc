@@ -1,10 +1,7 @@
 #include "tools/lab/match_settings.h"
 
-#include <algorithm>
 
 namespace meshae::lab {
-
-AxiomaticMatchOptions LabMatchDefaults() { return RecommendedAxiomaticMatchOptions(); }
 
 // Flags of the matching itself, identical for match and match-eval.
 void AddAxiomaticMatchFlags(CLI::App* cmd, AxiomaticMatchOptions& options) {
@@ -26,10 +23,6 @@ void AddAxiomaticMatchFlags(CLI::App* cmd, AxiomaticMatchOptions& options) {
   cmd->add_option("--zoomout-samples", options.zoomout_samples,
                   "farthest-point samples per shape for ZoomOut's iterations (0: exact, every vertex)")
       ->check(CLI::Range(0, 100000000));
-}
-
-MeshOperatorOptions OperatorOptionsForMatching(const AxiomaticMatchOptions& options, int threads) {
-  return MatchingOperatorOptions(options, threads);
 }
 
 // The settings a result was produced with, for the JSON reports (numbers are only comparable with these).

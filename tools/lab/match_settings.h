@@ -1,5 +1,5 @@
-// Settings shared by `meshae-lab match` and `match-eval`: the matching flags, the operators matching needs, and
-// the settings block of the JSON reports.
+// Settings shared by `meshae-lab match`, `match-eval` and the basis commands: the matching flags and
+// the settings block of the JSON reports. Defaults and operator options come from core/fmap/axiomatic_matching.h.
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -10,12 +10,7 @@
 
 namespace meshae::lab {
 
-// The command-line defaults: RecommendedAxiomaticMatchOptions() (orientation-aware fit, ZoomOut on 500
-// farthest-point samples per shape).
-AxiomaticMatchOptions LabMatchDefaults();
-
 void AddAxiomaticMatchFlags(CLI::App* cmd, AxiomaticMatchOptions& options);
-MeshOperatorOptions OperatorOptionsForMatching(const AxiomaticMatchOptions& options, int threads);
 nlohmann::json MatchSettingsJson(const AxiomaticMatchOptions& options, const MeshOperatorOptions& ops);
 
 }  // namespace meshae::lab

@@ -1,4 +1,5 @@
 #include "core/common/file_util.h"
+#include "tests/testing/scratch_dir.h"
 
 #include <unistd.h>
 
@@ -18,26 +19,10 @@ namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using ::testing::StartsWith;
 
-class ScratchDir {
+// A fresh directory per test (tests/testing/scratch_dir.h).
+class ScratchDir : public meshae::testing::ScratchDir {
  public:
-  ScratchDir() {
-    static std::atomic<int> counter{0};
-    std::random_device rd;
-    path_ = fs::path(::testing::TempDir()) /
-            ("file_util_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++) + "_" +
-             std::to_string(rd()));
-    fs::create_directories(path_);
-  }
-  ~ScratchDir() { fs::remove_all(path_); }
-  std::string Sub(const std::string& name) const { return (path_ / name).string(); }
-  std::vector<std::string> Entries() const {
-    std::vector<std::string> names;
-    for (const auto& e : fs::directory_iterator(path_)) names.push_back(e.path().filename().string());
-    return names;
-  }
-
- private:
-  fs::path path_;
+  ScratchDir() : meshae::testing::ScratchDir("file_util_test") {}
 };
 
 std::string Contents(const std::string& path) { return ReadFileToString(path).value(); }

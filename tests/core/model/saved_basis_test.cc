@@ -20,6 +20,7 @@
 #include "core/mesh/normalization.h"
 #include "core/mesh/primitives.h"
 #include "core/spectral/mesh_operators.h"
+#include "tests/testing/scratch_dir.h"
 
 namespace meshae {
 namespace {
@@ -28,27 +29,10 @@ namespace fs = std::filesystem;
 using Json = nlohmann::json;
 using ::testing::HasSubstr;
 
-// A fresh parent directory per test, so that "no sibling left behind" can list it; removed afterwards.
-class ScratchDir {
+// A fresh directory per test (tests/testing/scratch_dir.h).
+class ScratchDir : public meshae::testing::ScratchDir {
  public:
-  ScratchDir() {
-    static std::atomic<int> counter{0};
-    std::random_device rd;
-    path_ = fs::path(::testing::TempDir()) /
-            ("saved_basis_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++) + "_" +
-             std::to_string(rd()));
-    fs::create_directories(path_);
-  }
-  ~ScratchDir() { fs::remove_all(path_); }
-  std::string Sub(const std::string& name) const { return (path_ / name).string(); }
-  std::vector<std::string> Entries() const {
-    std::vector<std::string> names;
-    for (const auto& e : fs::directory_iterator(path_)) names.push_back(e.path().filename().string());
-    return names;
-  }
-
- private:
-  fs::path path_;
+  ScratchDir() : meshae::testing::ScratchDir("saved_basis_test") {}
 };
 
 std::string ReadAll(const std::string& path) { return ReadFileToString(path).value(); }

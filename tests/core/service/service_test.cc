@@ -1,9 +1,7 @@
 // LatentService and TrainingJobs end to end on a small synthetic collection: train a linear model as a job,
 // then encode, decode, combine and match through the service, and the service's refusals.
 #include <chrono>
-#include <filesystem>
 #include <numeric>
-#include <random>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -14,16 +12,11 @@
 #include "core/mesh/primitives.h"
 #include "core/service/latent_service.h"
 #include "core/service/training_jobs.h"
+#include "tests/testing/scratch_dir.h"
 
 namespace meshae {
 namespace {
 
-namespace fs = std::filesystem;
-
-std::string UniqueDir(const std::string& label) {
-  std::random_device rd;
-  return (fs::temp_directory_path() / ("meshae-service-" + label + "-" + std::to_string(rd()))).string();
-}
 
 TrainSpec SmallSpec(const std::string& name, const std::string& dataset_dir) {
   TrainSpec spec;
@@ -48,8 +41,10 @@ OperationStatus WaitDone(TrainingJobs& jobs, const std::string& id) {
 class ServiceTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    data_dir_ = new std::string(UniqueDir("data"));
-    store_dir_ = new std::string(UniqueDir("store"));
+    data_scratch_ = new testing::ScratchDir("service_test_data");
+    store_scratch_ = new testing::ScratchDir("service_test_store");
+    data_dir_ = new std::string(data_scratch_->Sub("synthetic"));
+    store_dir_ = new std::string(store_scratch_->Sub("store"));
     SyntheticCollectionOptions options;
     options.shapes_per_category = 4;
     options.min_vertices = 400;
@@ -69,10 +64,10 @@ class ServiceTest : public ::testing::Test {
     delete cache_;
     delete store_;
     delete trained_;
-    fs::remove_all(*data_dir_);
-    fs::remove_all(*store_dir_);
     delete data_dir_;
     delete store_dir_;
+    delete data_scratch_;
+    delete store_scratch_;
   }
 
   // A test shape of the dataset (file coordinates) and its category.
@@ -82,6 +77,8 @@ class ServiceTest : public ::testing::Test {
     return {LoadShapeMesh(dataset, s).value(), dataset.shapes[s].category};
   }
 
+  static testing::ScratchDir* data_scratch_;
+  static testing::ScratchDir* store_scratch_;
   static std::string* data_dir_;
   static std::string* store_dir_;
   static ModelStore* store_;
@@ -90,6 +87,8 @@ class ServiceTest : public ::testing::Test {
   static OperationStatus* trained_;
   static LatentService* service_;
 };
+testing::ScratchDir* ServiceTest::data_scratch_ = nullptr;
+testing::ScratchDir* ServiceTest::store_scratch_ = nullptr;
 std::string* ServiceTest::data_dir_ = nullptr;
 std::string* ServiceTest::store_dir_ = nullptr;
 ModelStore* ServiceTest::store_ = nullptr;

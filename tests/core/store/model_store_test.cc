@@ -21,6 +21,7 @@
 #include "core/mesh/normalization.h"
 #include "core/mesh/primitives.h"
 #include "core/spectral/mesh_operators.h"
+#include "tests/testing/scratch_dir.h"
 
 namespace meshae {
 namespace {
@@ -32,20 +33,10 @@ using ::testing::HasSubstr;
 using ::testing::IsEmpty;
 using namespace std::string_literals;
 
-class ScratchDir {
+// A fresh directory per test (tests/testing/scratch_dir.h).
+class ScratchDir : public meshae::testing::ScratchDir {
  public:
-  ScratchDir() {
-    static std::atomic<int> counter{0};
-    std::random_device rd;
-    path_ = fs::path(::testing::TempDir()) / ("model_store_test_" + std::to_string(::getpid()) + "_" +
-                                              std::to_string(counter++) + "_" + std::to_string(rd()));
-    fs::create_directories(path_);
-  }
-  ~ScratchDir() { fs::remove_all(path_); }
-  std::string Sub(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
+  ScratchDir() : meshae::testing::ScratchDir("model_store_test") {}
 };
 
 Eigen::MatrixXd RandomMatrix(int rows, int cols, std::mt19937_64& rng) {
