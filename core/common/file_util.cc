@@ -14,6 +14,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/common/content_hash.h"
 #include "spdlog/spdlog.h"
 
 namespace meshae {
@@ -223,6 +224,34 @@ absl::Status RemoveDirectoryRecursively(const std::string& path) {
   std::filesystem::remove_all(path, ec);
   if (ec && ec != std::errc::no_such_file_or_directory) return FilesystemStatus("cannot remove", path, ec);
   return absl::OkStatus();
+}
+
+absl::StatusOr<std::string> ReadChecksummedFile(const std::string& path, int64_t listed_bytes,
+                                                const std::string& listed_xxh3_128, int64_t max_bytes) {
+  if (listed_bytes > max_bytes) {
+    return absl::ResourceExhaustedError(absl::StrFormat("%s is listed as %d bytes, over the limit of %d bytes", path,
+                                                        listed_bytes, max_bytes));
+  }
+  // Read no more than the listed size: a grown file is refused without reading all of it.
+  absl::StatusOr<std::string> bytes = ReadFileToString(path, listed_bytes);
+  if (!bytes.ok()) {
+    if (absl::IsNotFound(bytes.status())) {
+      return absl::DataLossError(absl::StrCat(path, " is listed in manifest.json but missing"));
+    }
+    if (absl::IsResourceExhausted(bytes.status())) {
+      return absl::DataLossError(absl::StrCat(path, " is larger than the ", listed_bytes, " bytes manifest.json says"));
+    }
+    return absl::Status(bytes.status().code(), absl::StrCat(path, ": ", bytes.status().message()));
+  }
+  if (static_cast<int64_t>(bytes->size()) != listed_bytes) {
+    return absl::DataLossError(absl::StrFormat("%s is %d bytes, manifest.json says %d (truncated or replaced)", path,
+                                               bytes->size(), listed_bytes));
+  }
+  const std::string hex = HashBytes(bytes->data(), bytes->size()).Hex();
+  if (hex != listed_xxh3_128) {
+    return absl::DataLossError(absl::StrCat(path, " has checksum ", hex, ", manifest.json says ", listed_xxh3_128));
+  }
+  return bytes;
 }
 
 }  // namespace meshae

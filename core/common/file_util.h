@@ -17,6 +17,12 @@ absl::StatusOr<std::string> ReadFileToString(const std::string& path, int64_t ma
 
 absl::Status WriteFileAtomically(const std::string& path, std::string_view contents);
 
+// Reads a file that a manifest lists with its size and XXH3-128 hex digest (ContentHash::Hex), and verifies it
+// before anything parses it: DataLoss naming the file when it is missing, larger or smaller than listed, or its
+// digest differs; ResourceExhausted when the listed size exceeds `max_bytes` (nothing is read then).
+absl::StatusOr<std::string> ReadChecksummedFile(const std::string& path, int64_t listed_bytes,
+                                                const std::string& listed_xxh3_128, int64_t max_bytes);
+
 // Creates a new, empty, uniquely named sibling of `final_dir`, "<final_dir>.tmp-<pid>-<random>", to be filled
 // and then handed to PublishDirectory. A sibling (not a system temp dir) so that the final rename stays on one
 // file system and is atomic. NotFound naming the parent when final_dir's parent directory does not exist.

@@ -313,31 +313,7 @@ absl::StatusOr<FileRef> FileRefFromJson(JsonObject& o, const std::string& expect
 // Reads a data file and verifies it against its manifest entry before anything parses it.
 absl::StatusOr<std::string> ReadVerifiedFile(const std::string& dir, const FileRef& ref,
                                              const SavedBasisReadOptions& options) {
-  const std::string path = JoinPath(dir, ref.file);
-  if (ref.bytes > options.max_file_bytes) {
-    return absl::ResourceExhaustedError(absl::StrFormat("%s is declared as %d bytes, over the limit of %d bytes", path,
-                                                        ref.bytes, options.max_file_bytes));
-  }
-  absl::StatusOr<std::string> bytes = ReadFileToString(path, options.max_file_bytes);
-  if (!bytes.ok()) {
-    if (absl::IsNotFound(bytes.status())) {
-      return absl::DataLossError(absl::StrCat("basis file ", path, " named by manifest.json is missing"));
-    }
-    return bytes.status();
-  }
-  if (static_cast<int64_t>(bytes->size()) != ref.bytes) {
-    return absl::DataLossError(absl::StrFormat("%s is %d bytes, manifest.json says %d (truncated or replaced)", path,
-                                               bytes->size(), ref.bytes));
-  }
-  const std::string hex = HashBytes(bytes->data(), bytes->size()).Hex();
-  if (hex != ref.xxh3_128) {
-    return absl::DataLossError(absl::StrCat(path, " has checksum ", hex, ", manifest.json says ", ref.xxh3_128));
-  }
-  return bytes;
-}
-
-absl::Status Annotate(const absl::Status& s, const std::string& path) {
-  return absl::Status(s.code(), absl::StrCat(path, ": ", s.message()));
+  return ReadChecksummedFile(JoinPath(dir, ref.file), ref.bytes, ref.xxh3_128, options.max_file_bytes);
 }
 
 // An existing target may be overwritten only when nothing of value to someone else can be lost.

@@ -369,20 +369,8 @@ absl::StatusOr<ModelManifest> ReadAndVerifyModelDirectory(const std::string& dir
     if (!present.count(e.path)) {
       return absl::DataLossError(absl::StrCat(path, " is listed in manifest.json but missing"));
     }
-    absl::StatusOr<std::string> bytes = ReadFileToString(path, e.bytes);
-    if (!bytes.ok()) {
-      if (absl::IsResourceExhausted(bytes.status())) {
-        return absl::DataLossError(absl::StrCat(path, " is larger than the ", e.bytes, " bytes manifest.json says"));
-      }
-      return Annotate(bytes.status(), path);
-    }
-    if (static_cast<int64_t>(bytes->size()) != e.bytes) {
-      return absl::DataLossError(
-          absl::StrCat(path, " has ", bytes->size(), " bytes, manifest.json says ", e.bytes));
-    }
-    const std::string hex = HashBytes(bytes->data(), bytes->size()).Hex();
-    if (hex != e.xxh3_128) {
-      return absl::DataLossError(absl::StrCat(path, " has checksum ", hex, ", manifest.json says ", e.xxh3_128));
+    if (absl::Status s = ReadChecksummedFile(path, e.bytes, e.xxh3_128, options.max_file_bytes).status(); !s.ok()) {
+      return s;
     }
   }
   return manifest;
