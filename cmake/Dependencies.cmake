@@ -11,6 +11,12 @@ find_package(CLI11 CONFIG REQUIRED)
 # ships no protobuf CMake config), which also provides protobuf_generate.
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
+# LibTorch (libtorch-dev): DiffusionNet and the autoencoder (core/nn, core/model's autoencoder). Wrapped in one
+# interface target so that only the libraries that need it pay for its headers and flags.
+find_package(Torch CONFIG REQUIRED)
+add_library(meshae_torch INTERFACE)
+target_link_libraries(meshae_torch INTERFACE ${TORCH_LIBRARIES})
+add_library(meshae::torch ALIAS meshae_torch)
 
 # Spectra is header-only and ships no CMake config in Debian 12.
 find_path(SPECTRA_INCLUDE_DIR Spectra/SymEigsShiftSolver.h REQUIRED)

@@ -25,6 +25,11 @@ inline constexpr double kPoolingRelativeCutoff = 1e-2;
 absl::StatusOr<Eigen::MatrixXd> SpectralPool(const Eigen::MatrixXd& basis, const Eigen::VectorXd& mass,
                                              const Eigen::MatrixXd& Ytilde, int k1, const Eigen::MatrixXd& features);
 
+// Pooling as a k2 by #V matrix P, SpectralPool(features) = P features, for an encoder whose features change every
+// step while P stays fixed. Same checks as SpectralPool.
+absl::StatusOr<Eigen::MatrixXd> SpectralPoolingMatrix(const Eigen::MatrixXd& basis, const Eigen::VectorXd& mass,
+                                                      const Eigen::MatrixXd& Ytilde, int k1);
+
 // `template_basis` #V_t by >= k1, `Ytilde_t` k1 by k2, `z` k2 by F. InvalidArgument for sizes that do not chain.
 absl::StatusOr<Eigen::MatrixXd> SpectralUnpool(const Eigen::MatrixXd& template_basis, const Eigen::MatrixXd& Ytilde_t,
                                                int k1, const Eigen::MatrixXd& z);

@@ -1,0 +1,100 @@
+#include "core/common/blas_runtime.h"
+
+#include <dlfcn.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+
+namespace meshae {
+namespace {
+
+template <typename Fn>
+Fn Lookup(const char* symbol) {
+  return reinterpret_cast<Fn>(dlsym(RTLD_DEFAULT, symbol));
+}
+
+bool IsOldOpenBlasCore(const std::string& core) {
+  // Kernel sets that predate AVX2: what DYNAMIC_ARCH falls back to on an unrecognised CPU.
+  for (const char* old : {"Prescott", "Core2", "Penryn", "Dunnington", "Nehalem", "Atom", "Katmai", "Coppermine",
+                          "Northwood", "Banias", "Sandybridge"}) {
+    if (core == old) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+BlasInfo DetectBlas() {
+  BlasInfo info;
+  if (auto get_config = Lookup<char* (*)()>("openblas_get_config")) {
+    info.library = "OpenBLAS";
+    info.config = get_config();
+    if (auto get_core = Lookup<char* (*)()>("openblas_get_corename")) info.core = get_core();
+    if (auto get_threads = Lookup<int (*)()>("openblas_get_num_threads")) info.threads = get_threads();
+    return info;
+  }
+  if (Lookup<void*>("bli_info_get_version_str") != nullptr) {
+    info.library = "BLIS";
+    return info;
+  }
+  if (Lookup<void*>("MKL_Get_Version_String") != nullptr || Lookup<void*>("mkl_get_version_string") != nullptr) {
+    info.library = "MKL";
+    return info;
+  }
+  info.library = "reference";
+  return info;
+}
+
+std::string BetterOpenBlasCore(const BlasInfo& info) {
+  if (info.library != "OpenBLAS" || !IsOldOpenBlasCore(info.core)) return "";
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl") &&
+      __builtin_cpu_supports("avx512dq")) {
+    return "SkylakeX";
+  }
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return "Haswell";
+  return "";
+}
+
+void EnsureFastBlasKernels(int argc, char** argv) {
+  if (std::getenv("OPENBLAS_CORETYPE") != nullptr) return;  // the user's choice, or we already re-executed
+  if (const char* off = std::getenv("MESHAE_NO_BLAS_REEXEC"); off != nullptr && std::string(off) == "1") return;
+  const std::string core = BetterOpenBlasCore(DetectBlas());
+  if (core.empty()) return;
+  if (setenv("OPENBLAS_CORETYPE", core.c_str(), 1) != 0) return;
+  std::vector<char*> args(argv, argv + argc);
+  args.push_back(nullptr);
+  execv("/proc/self/exe", args.data());
+  // Only reached when execv failed: go on with the kernels we have.
+  unsetenv("OPENBLAS_CORETYPE");
+}
+
+void SetBlasThreads(int threads) {
+  if (threads < 1) return;
+  if (auto set_threads = Lookup<void (*)(int)>("openblas_set_num_threads")) set_threads(threads);
+}
+
+std::string DescribeBlas(const BlasInfo& info) {
+  std::string line = absl::StrCat("BLAS: ", info.library);
+  if (!info.core.empty()) absl::StrAppend(&line, ", kernels ", info.core);
+  if (info.threads > 0) absl::StrAppend(&line, ", ", info.threads, " threads");
+  if (!info.config.empty()) absl::StrAppend(&line, " (", info.config, ")");
+  return line;
+}
+
+std::string BlasWarning(const BlasInfo& info) {
+  if (info.library == "reference") {
+    return "the reference BLAS is in use: matrix products run about 20x slower. Install libopenblas0-pthread "
+           "(scripts/setup does) so that Debian's alternatives select OpenBLAS.";
+  }
+  if (!BetterOpenBlasCore(info).empty()) {
+    return absl::StrCat("OpenBLAS runs its ", info.core, " kernels on a CPU that supports ", BetterOpenBlasCore(info),
+                        "'s (about 4x slower); set OPENBLAS_CORETYPE=", BetterOpenBlasCore(info), ".");
+  }
+  return "";
+}
+
+}  // namespace meshae

@@ -1,0 +1,45 @@
+// Which BLAS the process runs on, and making sure it runs the right kernels.
+//
+// meshae links the system BLAS (Debian's alternatives pick OpenBLAS when libopenblas0-pthread is installed, the
+// reference BLAS otherwise; LibTorch uses the same library). Two things go wrong silently and cost 4-20x in every
+// matrix product (eigensolver, matching, DiffusionNet):
+//   - the reference BLAS is selected (libopenblas0-pthread missing): measured 6 vs 125 GFLOP/s;
+//   - OpenBLAS's DYNAMIC_ARCH does not recognise a virtual CPU (CPUID model "Intel Xeon Processor") and falls
+//     back to its Prescott (SSE3) kernels: measured 54 GFLOP/s vs 216 with the SkylakeX kernels on this machine's
+//     AVX-512 cores. OpenBLAS only reads its override (OPENBLAS_CORETYPE) when it loads, so the fix is to set it
+//     and re-execute the program once, before anything else runs.
+#pragma once
+
+#include <string>
+
+namespace meshae {
+
+struct BlasInfo {
+  std::string library;  // "OpenBLAS", "BLIS", "MKL", "reference" (none of the optimised ones found)
+  std::string config;   // the library's own description (OpenBLAS: version, build, kernel core), when it has one
+  std::string core;     // OpenBLAS: the kernel set in use ("SkylakeX", "Haswell", "Prescott", ...)
+  int threads = 0;      // the library's thread count (OpenBLAS), 0 when unknown
+  bool optimized() const { return library != "reference"; }
+};
+
+BlasInfo DetectBlas();
+
+// The OpenBLAS kernel set this CPU supports best ("SkylakeX", "Haswell") when OpenBLAS picked an older one
+// because it did not recognise the CPU; empty when nothing should change.
+std::string BetterOpenBlasCore(const BlasInfo& info);
+
+// Call first thing in main(): when OpenBLAS runs kernels older than the CPU supports and the user has not set
+// OPENBLAS_CORETYPE, sets it and re-executes the program (execv of /proc/self/exe with the same arguments).
+// Returns only when no re-execution was needed or it failed (then the program goes on with the slow kernels).
+// MESHAE_NO_BLAS_REEXEC=1 disables it.
+void EnsureFastBlasKernels(int argc, char** argv);
+
+// Sets the BLAS library's own thread count (OpenBLAS) so that it does not oversubscribe the cores that the
+// caller's thread pools use. No-op for libraries without such a control.
+void SetBlasThreads(int threads);
+
+// One line for the start-up log, and a warning text when the BLAS is the reference one (empty otherwise).
+std::string DescribeBlas(const BlasInfo& info);
+std::string BlasWarning(const BlasInfo& info);
+
+}  // namespace meshae

@@ -1,0 +1,76 @@
+// DiffusionNet (Sharp et al. 2022) in LibTorch, exactly as DESIGN.md section 6 fixes it:
+//   block(x) = x + MLP(concat[x, x_d, g]) with
+//     x_d = Phi (exp(-lambda t) * (Phi^T M x))            learned diffusion, one time t per channel (init 0,
+//                                                        clamped to >= 1e-8)
+//     gx, gy = gradX x_d, gradY x_d                      spatial gradients in each vertex's tangent frame
+//     bre = Are gx - Aim gy, bim = Are gy + Aim gx       a learned complex-linear map (no bias)
+//     g = tanh(gx * bre + gy * bim)
+//     MLP: 3C -> C -> C -> C, ReLU between, dropout (p) before every linear but the first when enabled.
+//   network: linear C_in -> C, N blocks, linear C -> C_out.
+// Inputs are one mesh at a time (#V by channels) with that mesh's OperatorTensors: meshes of a collection have
+// different vertex counts, so there is no batch dimension.
+#pragma once
+
+#include <torch/torch.h>
+
+#include "core/nn/operator_tensors.h"
+
+namespace meshae::nn {
+
+inline constexpr double kMinDiffusionTime = 1e-8;
+
+struct DiffusionNetOptions {
+  int in_channels = 3;
+  int out_channels = 3;
+  int width = 128;   // C
+  int blocks = 4;    // N
+  bool dropout = false;
+  double dropout_probability = 0.5;
+};
+
+// x_d = Phi (exp(-lambda t) * (Phi^T M x)) with t = max(time, 1e-8) per channel.
+class LearnedTimeDiffusionImpl : public torch::nn::Module {
+ public:
+  explicit LearnedTimeDiffusionImpl(int channels);
+  torch::Tensor forward(const torch::Tensor& x, const OperatorTensors& ops);
+  torch::Tensor time;  // channels, initialised to 0
+};
+TORCH_MODULE(LearnedTimeDiffusion);
+
+// g = tanh(gx * bre + gy * bim) from the diffused features.
+class SpatialGradientFeaturesImpl : public torch::nn::Module {
+ public:
+  explicit SpatialGradientFeaturesImpl(int channels);
+  torch::Tensor forward(const torch::Tensor& x_diffused, const OperatorTensors& ops);
+  torch::nn::Linear a_real{nullptr}, a_imag{nullptr};
+};
+TORCH_MODULE(SpatialGradientFeatures);
+
+class DiffusionNetBlockImpl : public torch::nn::Module {
+ public:
+  DiffusionNetBlockImpl(int width, bool dropout, double dropout_probability);
+  torch::Tensor forward(const torch::Tensor& x, const OperatorTensors& ops);
+  LearnedTimeDiffusion diffusion{nullptr};
+  SpatialGradientFeatures gradient_features{nullptr};
+  torch::nn::Sequential mlp{nullptr};
+};
+TORCH_MODULE(DiffusionNetBlock);
+
+class DiffusionNetImpl : public torch::nn::Module {
+ public:
+  explicit DiffusionNetImpl(const DiffusionNetOptions& options);
+  // x: #V by in_channels (float, on the operators' device). Returns #V by out_channels.
+  torch::Tensor forward(const torch::Tensor& x, const OperatorTensors& ops);
+  const DiffusionNetOptions& options() const { return options_; }
+
+  torch::nn::Linear first{nullptr}, last{nullptr};
+  std::vector<DiffusionNetBlock> blocks;
+
+ private:
+  DiffusionNetOptions options_;
+};
+TORCH_MODULE(DiffusionNet);
+
+int64_t CountParameters(const torch::nn::Module& module);
+
+}  // namespace meshae::nn

@@ -1,0 +1,29 @@
+#include "core/nn/mesh_autoencoder.h"
+
+namespace meshae::nn {
+
+MeshAutoencoderImpl::MeshAutoencoderImpl(const MeshAutoencoderOptions& options) : options_(options) {
+  DiffusionNetOptions enc;
+  enc.in_channels = 3;
+  enc.out_channels = options.latent_features;
+  enc.width = options.width;
+  enc.blocks = options.blocks;
+  enc.dropout = options.dropout;
+  DiffusionNetOptions dec = enc;
+  dec.in_channels = options.latent_features + 3;
+  dec.out_channels = 3;
+  encoder = register_module("encoder", DiffusionNet(enc));
+  decoder = register_module("decoder", DiffusionNet(dec));
+}
+
+torch::Tensor MeshAutoencoderImpl::Encode(const torch::Tensor& xyz, const OperatorTensors& ops,
+                                          const torch::Tensor& pool) {
+  return torch::mm(pool, encoder(xyz, ops));
+}
+
+torch::Tensor MeshAutoencoderImpl::Decode(const torch::Tensor& z, const TemplateTensors& target) {
+  const torch::Tensor unpooled = torch::mm(target.unpool, z);  // #V_t by F
+  return decoder(torch::cat({unpooled, target.xyz}, 1), target.ops);
+}
+
+}  // namespace meshae::nn

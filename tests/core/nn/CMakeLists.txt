@@ -1,0 +1,1 @@
+meshae_test_suite(nn_test DEPS meshae::nn meshae::fmap meshae::data meshae::mesh)
