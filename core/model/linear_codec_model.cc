@@ -41,9 +41,18 @@ absl::Status LinearCodecModel::CheckTemplate(int template_index) const {
 
 absl::StatusOr<Eigen::MatrixXd> LinearCodecModel::ShapeBasis(int template_index, const MeshOperators& shape_ops,
                                                              const std::vector<int>& shape_to_template) const {
-  MESHAE_RETURN_IF_ERROR(CheckTemplate(template_index));
-  const BasisTemplate& t = basis_->templates[template_index];
-  const int k1 = basis_->config.k1;
+  return ShapeLatentBasis(*basis_, template_index, shape_ops, shape_to_template);
+}
+
+absl::StatusOr<Eigen::MatrixXd> ShapeLatentBasis(const SavedBasis& basis, int template_index,
+                                                 const MeshOperators& shape_ops,
+                                                 const std::vector<int>& shape_to_template) {
+  if (template_index < 0 || template_index >= static_cast<int>(basis.templates.size())) {
+    return absl::OutOfRangeError(
+        absl::StrCat("template index ", template_index, " outside [0, ", basis.templates.size(), ")"));
+  }
+  const BasisTemplate& t = basis.templates[template_index];
+  const int k1 = basis.config.k1;
   // The map template -> shape pulls back along shape_to_template (target = shape, source = template).
   MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd C_template_to_shape,
                           FunctionalMapFromPointMap(shape_to_template, t.operators.evecs, shape_ops.evecs,

@@ -13,17 +13,20 @@
 #include "absl/status/statusor.h"
 #include "core/fmap/linear_codec.h"
 #include "core/mesh/normalization.h"
+#include "core/model/latent_codec.h"
 #include "core/model/saved_basis.h"
 #include "core/spectral/mesh_operators.h"
 
 namespace meshae {
 
-class LinearCodecModel {
+class LinearCodecModel : public LatentCodec {
  public:
   // InvalidArgument when the basis fails CheckSavedBasis.
   static absl::StatusOr<LinearCodecModel> Create(std::shared_ptr<const SavedBasis> basis, CodecDetail detail);
 
-  const SavedBasis& basis() const { return *basis_; }
+  const SavedBasis& basis() const override { return *basis_; }
+  int code_rows() const override { return basis_->config.k2; }
+  int code_cols() const override { return 3; }
   int num_templates() const { return static_cast<int>(codecs_.size()); }
   CodecDetail detail() const { return detail_; }
 
@@ -35,11 +38,11 @@ class LinearCodecModel {
 
   // z (k2 by 3) of an area-normalised shape with operators `shape_ops` and basis `Ytilde_s`.
   absl::StatusOr<Eigen::MatrixXd> Encode(const MeshOperators& shape_ops, const Eigen::MatrixXd& Ytilde_s,
-                                         const VertexMatrix& normalized_xyz) const;
+                                         const VertexMatrix& normalized_xyz) const override;
 
   // Area-normalised xyz on template `template_index`'s vertices. OutOfRange for a bad index; InvalidArgument for
   // a z that is not k2 by 3 or not finite.
-  absl::StatusOr<VertexMatrix> Decode(int template_index, const Eigen::MatrixXd& z) const;
+  absl::StatusOr<VertexMatrix> Decode(int template_index, const Eigen::MatrixXd& z) const override;
 
  private:
   LinearCodecModel() = default;

@@ -9,14 +9,18 @@ LearnedTimeDiffusionImpl::LearnedTimeDiffusionImpl(int channels) {
 }
 
 torch::Tensor LearnedTimeDiffusionImpl::forward(const torch::Tensor& x, const OperatorTensors& ops) {
-  // Clamp without losing the gradient path at t = 0 entirely: as the reference does, the clamp is applied to the
-  // parameter's data, so the optimiser cannot push t below the bound, and the forward uses the clamped value.
-  {
+  // Training clamps the parameter itself (as the reference does): a functional clamp would give t = 0 (its
+  // initial value) a zero gradient forever. Inference must not write to shared parameters (several threads may
+  // run the same model), so it clamps a copy.
+  torch::Tensor t = time;
+  if (is_training()) {
     torch::NoGradGuard no_grad;
     time.clamp_(kMinDiffusionTime);
+  } else {
+    t = time.clamp_min(kMinDiffusionTime);
   }
   const torch::Tensor spectral = torch::mm(ops.evecs_t_mass, x);                        // k by C
-  const torch::Tensor decay = torch::exp(-ops.evals.unsqueeze(1) * time.unsqueeze(0));  // k by C
+  const torch::Tensor decay = torch::exp(-ops.evals.unsqueeze(1) * t.unsqueeze(0));  // k by C
   return torch::mm(ops.evecs, spectral * decay);                                      // #V by C
 }
 

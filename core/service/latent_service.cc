@@ -1,5 +1,7 @@
 #include "core/service/latent_service.h"
 
+#include "core/service/model_trainer.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -17,20 +19,6 @@ namespace {
 
 absl::Status Check(const CancelCheck& cancel) { return cancel ? cancel() : absl::OkStatus(); }
 
-// The linear codec's decoder variant from the model's config ("detail": "none" | "template").
-absl::StatusOr<CodecDetail> DetailOf(const StoredModel& model) {
-  const nlohmann::json config = nlohmann::json::parse(model.manifest.config_json, nullptr, false);
-  if (config.is_discarded() || !config.is_object()) {
-    return absl::DataLossError(absl::StrCat("model ", model.manifest.name, " v", model.manifest.version,
-                                            ": config is not a JSON object"));
-  }
-  const std::string detail = config.value("detail", std::string("none"));
-  if (detail == "none") return CodecDetail::kNone;
-  if (detail == "template") return CodecDetail::kTemplate;
-  return absl::InvalidArgumentError(absl::StrCat("model ", model.manifest.name, " v", model.manifest.version,
-                                                 ": unknown decoder detail '", detail, "'"));
-}
-
 absl::StatusOr<int> TemplateByCategory(const SavedBasis& basis, const std::string& category) {
   if (category.empty()) return 0;
   return basis.TemplateIndex(category);
@@ -44,10 +32,6 @@ LatentService::LatentService(ModelStore* store, OperatorCache* cache, LatentServ
 absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::string& model, int64_t version) const {
   if (model.empty()) return absl::InvalidArgumentError("no model named in the request");
   MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const StoredModel> stored, store_->Get(model, version));
-  if (stored->manifest.kind != "linear") {
-    return absl::FailedPreconditionError(absl::StrCat("model ", model, " v", stored->manifest.version, " is of kind '",
-                                                      stored->manifest.kind, "', which this server cannot serve"));
-  }
   ServedModel served{stored, nullptr, nullptr};
   {
     std::lock_guard<std::mutex> lock(codecs_mutex_);
@@ -57,15 +41,15 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
       return served;
     }
   }
-  MESHAE_ASSIGN_OR_RETURN(const CodecDetail detail, DetailOf(*stored));
-  MESHAE_ASSIGN_OR_RETURN(LinearCodecModel codec, LinearCodecModel::Create(stored->basis, detail));
+  // Any kind the trainer makes (linear codec, autoencoder); FailedPrecondition for kinds this build cannot serve.
+  MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const LatentCodec> codec, LoadLatentCodec(*stored));
   auto sides = std::make_shared<std::vector<MatchSide>>();
   for (const BasisTemplate& t : stored->basis->templates) {
     absl::StatusOr<MatchSide> side = PrepareMatchSide(t.mesh, t.operators, options_.match);
     if (!side.ok()) return Annotate(side.status(), absl::StrCat("template '", t.category, "'"));
     sides->push_back(*std::move(side));
   }
-  Prepared prepared{std::make_shared<const LinearCodecModel>(std::move(codec)), std::move(sides)};
+  Prepared prepared{std::move(codec), std::move(sides)};
   std::lock_guard<std::mutex> lock(codecs_mutex_);
   // Versions the store no longer serves drop out here, so the map stays as small as the store.
   for (auto it = codecs_.begin(); it != codecs_.end();) {
@@ -77,9 +61,15 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
   return served;
 }
 
-MeshOperatorOptions LatentService::OperatorOptionsFor(const SavedBasis* basis) const {
+MeshOperatorOptions LatentService::OperatorOptionsFor(const SavedBasis* basis, int encoder_k_eig) const {
   MeshOperatorOptions ops = MatchingOperatorOptions(options_.match, options_.eigensolver_threads);
-  if (basis != nullptr) ops.k_eig = std::max(ops.k_eig, basis->config.k1);
+  if (basis != nullptr) {
+    ops.k_eig = std::max(ops.k_eig, basis->config.k1);
+  }
+  if (encoder_k_eig > 0) {
+    ops.k_eig = std::max(ops.k_eig, encoder_k_eig);
+    ops.compute_gradients = true;
+  }
   return ops;
 }
 
@@ -118,7 +108,7 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
     MESHAE_ASSIGN_OR_RETURN(const int t, basis.TemplateIndex(template_category));
     candidates.push_back(t);
   }
-  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh prepared, Prepare(mesh, OperatorOptionsFor(&basis), "input mesh"));
+  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh prepared, Prepare(mesh, OperatorOptionsFor(&basis, served.codec->encoder_k_eig()), "input mesh"));
   EncodeResult result;
   result.seconds.operators = stage.Lap();
   result.seconds.operators_cached = prepared.cached;
@@ -145,7 +135,7 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
   result.seconds.match = stage.Lap();
   MESHAE_RETURN_IF_ERROR(Check(cancel));
   MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd Ytilde_s,
-                          served.codec->ShapeBasis(result.template_index, *prepared.ops, best_map));
+                          ShapeLatentBasis(served.codec->basis(), result.template_index, *prepared.ops, best_map));
   MESHAE_ASSIGN_OR_RETURN(result.code.values, served.codec->Encode(*prepared.ops, Ytilde_s, prepared.mesh.V));
   result.code.model = served.stored->manifest.name;
   result.code.model_version = served.stored->manifest.version;
@@ -182,11 +172,11 @@ absl::StatusOr<LatentService::ServedModel> LatentService::ResolveCode(const Late
     return absl::InvalidArgumentError("the code names no model version; codes carry the version that made them");
   }
   MESHAE_ASSIGN_OR_RETURN(const ServedModel served, Resolve(code.model, code.model_version));
-  const SavedBasis& basis = *served.stored->basis;
-  if (code.values.rows() != basis.config.k2 || code.values.cols() != 3) {
+  const int rows = served.codec->code_rows(), cols = served.codec->code_cols();
+  if (code.values.rows() != rows || code.values.cols() != cols) {
     return absl::InvalidArgumentError(absl::StrCat("code is ", code.values.rows(), " by ", code.values.cols(),
-                                                   "; model ", code.model, " v", code.model_version, " takes ",
-                                                   basis.config.k2, " by 3"));
+                                                   "; model ", code.model, " v", code.model_version, " takes ", rows,
+                                                   " by ", cols));
   }
   if (!code.values.allFinite()) return absl::InvalidArgumentError("code has non-finite values");
   return served;

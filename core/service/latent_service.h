@@ -27,7 +27,7 @@
 #include "core/mesh/normalization.h"
 #include "core/mesh/tri_mesh.h"
 #include "core/mesh/validation.h"
-#include "core/model/linear_codec_model.h"
+#include "core/model/latent_codec.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
 
@@ -116,7 +116,7 @@ class LatentService {
   // The served model and its codec (built on first use and kept while the store serves that version).
   struct ServedModel {
     std::shared_ptr<const StoredModel> stored;
-    std::shared_ptr<const LinearCodecModel> codec;
+    std::shared_ptr<const LatentCodec> codec;
     // Each template's side of the match (PrepareMatchSide under options().match), prepared once per version.
     std::shared_ptr<const std::vector<MatchSide>> template_sides;
   };
@@ -134,7 +134,9 @@ class LatentService {
   };
   absl::StatusOr<PreparedMesh> Prepare(const TriMesh& mesh, const MeshOperatorOptions& op_options,
                                        const char* which) const;
-  MeshOperatorOptions OperatorOptionsFor(const SavedBasis* basis) const;
+  // `encoder_k_eig` > 0: the model's encoder is learned and runs DiffusionNet on the input (that many
+  // eigenpairs, and gradient operators).
+  MeshOperatorOptions OperatorOptionsFor(const SavedBasis* basis, int encoder_k_eig = 0) const;
   // CheckCode's checks, returning the model that will decode the code.
   absl::StatusOr<ServedModel> ResolveCode(const LatentCode& code) const;
 
@@ -144,7 +146,7 @@ class LatentService {
   mutable std::mutex codecs_mutex_;
   // Keyed by the StoredModel's directory: a version's codec lives as long as the store serves it.
   struct Prepared {
-    std::shared_ptr<const LinearCodecModel> codec;
+    std::shared_ptr<const LatentCodec> codec;
     std::shared_ptr<const std::vector<MatchSide>> template_sides;
   };
   mutable std::map<std::string, Prepared> codecs_;

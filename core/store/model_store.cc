@@ -321,6 +321,32 @@ void RemoveStaleStaging(const std::string& model_dir) {
   }
 }
 
+// Fills `staging` with everything a version holds: the basis, the kind's files, then the manifest listing them.
+absl::Status WriteVersionContents(const std::string& staging, const ModelManifest& manifest, const SavedBasis& basis,
+                                  const ModelStore::FileWriter& write_files, int64_t max_file_bytes) {
+  MESHAE_ASSIGN_OR_RETURN(const Json config, ParseObjectSection(manifest.config_json, "manifest config"));
+  MESHAE_ASSIGN_OR_RETURN(const Json training, ParseObjectSection(manifest.training_json, "manifest training"));
+  MESHAE_ASSIGN_OR_RETURN(const Json metrics, ParseObjectSection(manifest.metrics_json, "manifest metrics"));
+  MESHAE_RETURN_IF_ERROR(Annotate(WriteSavedBasis(basis, JoinPath(staging, "basis")), "writing the basis"));
+  if (write_files) MESHAE_RETURN_IF_ERROR(Annotate(write_files(staging), "writing the model files"));
+  MESHAE_ASSIGN_OR_RETURN(const std::set<std::string> present, ListRegularFiles(staging));
+  {
+    struct stat st;
+    if (::lstat(JoinPath(staging, kManifestFile).c_str(), &st) == 0) {
+      return absl::InvalidArgumentError("the model files must not include manifest.json; Publish writes it");
+    }
+  }
+  std::vector<FileEntry> files;
+  for (const std::string& rel : present) {
+    MESHAE_RETURN_IF_ERROR(CheckListedPath(rel));
+    MESHAE_ASSIGN_OR_RETURN(FileEntry e, HashFile(staging, rel, max_file_bytes));
+    files.push_back(std::move(e));
+  }
+  MESHAE_RETURN_IF_ERROR(WriteFileAtomically(JoinPath(staging, kManifestFile),
+                                               ManifestToJson(manifest, config, training, metrics, files).dump(2)));
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::Status CheckModelName(const std::string& name) {
@@ -403,22 +429,16 @@ absl::StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(const std::string& 
 absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::LoadDirectory(const std::string& dir,
                                                                             const std::string& name,
                                                                             int64_t version) const {
-  MESHAE_ASSIGN_OR_RETURN(ModelManifest manifest, ReadAndVerifyModelDirectory(dir, options_));
-  if (manifest.name != name) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(dir, ": manifest.json name is \"", manifest.name, "\" but the directory is model \"", name, "\""));
+  MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const StoredModel> model, LoadModelDirectory(dir, options_));
+  if (model->manifest.name != name) {
+    return absl::InvalidArgumentError(absl::StrCat(dir, ": manifest.json name is \"", model->manifest.name,
+                                                   "\" but the directory is model \"", name, "\""));
   }
-  if (manifest.version != version) {
-    return absl::InvalidArgumentError(absl::StrCat(dir, ": manifest.json version is ", manifest.version,
+  if (model->manifest.version != version) {
+    return absl::InvalidArgumentError(absl::StrCat(dir, ": manifest.json version is ", model->manifest.version,
                                                    " but the directory is version ", version));
   }
-  absl::StatusOr<SavedBasis> basis = ReadSavedBasis(JoinPath(dir, "basis"), options_.basis_read);
-  if (!basis.ok()) return Annotate(basis.status(), absl::StrCat(dir, ": basis"));
-  auto model = std::make_shared<StoredModel>();
-  model->manifest = std::move(manifest);
-  model->directory = dir;
-  model->basis = std::make_shared<const SavedBasis>(std::move(*basis));
-  return std::shared_ptr<const StoredModel>(std::move(model));
+  return model;
 }
 
 bool ModelStore::VersionDirectoryExists(const std::string& name, int64_t version) const {
@@ -574,9 +594,10 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Publish(ModelMani
                                                                       const FileWriter& write_files) {
   MESHAE_RETURN_IF_ERROR(CheckModelName(manifest.name));
   if (manifest.kind.empty()) return absl::InvalidArgumentError("manifest kind is empty");
-  MESHAE_ASSIGN_OR_RETURN(const Json config, ParseObjectSection(manifest.config_json, "manifest config"));
-  MESHAE_ASSIGN_OR_RETURN(const Json training, ParseObjectSection(manifest.training_json, "manifest training"));
-  MESHAE_ASSIGN_OR_RETURN(const Json metrics, ParseObjectSection(manifest.metrics_json, "manifest metrics"));
+  // The JSON sections are checked before the lock is taken (WriteVersionContents parses them again to write).
+  MESHAE_RETURN_IF_ERROR(ParseObjectSection(manifest.config_json, "manifest config").status());
+  MESHAE_RETURN_IF_ERROR(ParseObjectSection(manifest.training_json, "manifest training").status());
+  MESHAE_RETURN_IF_ERROR(ParseObjectSection(manifest.metrics_json, "manifest metrics").status());
   MESHAE_RETURN_IF_ERROR(CheckSavedBasis(basis));
   if (manifest.created_utc.empty()) manifest.created_utc = UtcTimestamp();
 
@@ -598,23 +619,7 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Publish(ModelMani
   MESHAE_ASSIGN_OR_RETURN(const std::string staging,
                           MakeStagingDirectory(JoinPath(model_dir, absl::StrCat(".", version))));
   absl::StatusOr<std::shared_ptr<const StoredModel>> loaded = [&]() -> absl::StatusOr<std::shared_ptr<const StoredModel>> {
-    MESHAE_RETURN_IF_ERROR(Annotate(WriteSavedBasis(basis, JoinPath(staging, "basis")), "writing the basis"));
-    if (write_files) MESHAE_RETURN_IF_ERROR(Annotate(write_files(staging), "writing the model files"));
-    MESHAE_ASSIGN_OR_RETURN(const std::set<std::string> present, ListRegularFiles(staging));
-    {
-      struct stat st;
-      if (::lstat(JoinPath(staging, kManifestFile).c_str(), &st) == 0) {
-        return absl::InvalidArgumentError("the model files must not include manifest.json; Publish writes it");
-      }
-    }
-    std::vector<FileEntry> files;
-    for (const std::string& rel : present) {
-      MESHAE_RETURN_IF_ERROR(CheckListedPath(rel));
-      MESHAE_ASSIGN_OR_RETURN(FileEntry e, HashFile(staging, rel, options_.max_file_bytes));
-      files.push_back(std::move(e));
-    }
-    MESHAE_RETURN_IF_ERROR(WriteFileAtomically(JoinPath(staging, kManifestFile),
-                                               ManifestToJson(manifest, config, training, metrics, files).dump(2)));
+    MESHAE_RETURN_IF_ERROR(WriteVersionContents(staging, manifest, basis, write_files, options_.max_file_bytes));
     // Verify and load the staging directory exactly as Rescan will load the final one: a version that would be
     // refused never becomes visible.
     MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const StoredModel> model,
@@ -641,6 +646,51 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Publish(ModelMani
   }
   spdlog::info("model store {}: published {} version {}", root_, manifest.name, version);
   return loaded;
+}
+
+absl::StatusOr<std::shared_ptr<const StoredModel>> WriteModelDirectory(const std::string& dir, ModelManifest manifest,
+                                                                        const SavedBasis& basis,
+                                                                        const ModelStore::FileWriter& write_files,
+                                                                        const ModelStoreOptions& options) {
+  MESHAE_RETURN_IF_ERROR(CheckModelName(manifest.name));
+  if (manifest.kind.empty()) return absl::InvalidArgumentError("manifest kind is empty");
+  if (manifest.version < 1) return absl::InvalidArgumentError("manifest version must be >= 1");
+  MESHAE_RETURN_IF_ERROR(CheckSavedBasis(basis));
+  if (manifest.created_utc.empty()) manifest.created_utc = UtcTimestamp();
+  std::string target = dir;
+  while (target.size() > 1 && target.back() == '/') target.pop_back();
+  {
+    // Replace only a previous model directory (or an empty one): never a user's unrelated directory.
+    std::error_code ec;
+    if (fs::exists(target, ec) && !fs::is_empty(target, ec) && !fs::exists(JoinPath(target, kManifestFile), ec)) {
+      return absl::FailedPreconditionError(
+          absl::StrCat(target, " exists and is not a model directory (no manifest.json); refusing to replace it"));
+    }
+  }
+  MESHAE_ASSIGN_OR_RETURN(const std::string staging, MakeStagingDirectory(target));
+  absl::StatusOr<std::shared_ptr<const StoredModel>> loaded = [&]() -> absl::StatusOr<std::shared_ptr<const StoredModel>> {
+    MESHAE_RETURN_IF_ERROR(WriteVersionContents(staging, manifest, basis, write_files, options.max_file_bytes));
+    MESHAE_RETURN_IF_ERROR(LoadModelDirectory(staging, options).status());
+    MESHAE_RETURN_IF_ERROR(PublishDirectory(staging, target));
+    return LoadModelDirectory(target, options);
+  }();
+  if (!loaded.ok()) {
+    (void)RemoveDirectoryRecursively(staging);
+    return Annotate(loaded.status(), absl::StrCat("writing model directory ", target));
+  }
+  return loaded;
+}
+
+absl::StatusOr<std::shared_ptr<const StoredModel>> LoadModelDirectory(const std::string& dir,
+                                                                       const ModelStoreOptions& options) {
+  MESHAE_ASSIGN_OR_RETURN(ModelManifest manifest, ReadAndVerifyModelDirectory(dir, options));
+  absl::StatusOr<SavedBasis> basis = ReadSavedBasis(JoinPath(dir, "basis"), options.basis_read);
+  if (!basis.ok()) return Annotate(basis.status(), absl::StrCat(dir, ": basis"));
+  auto model = std::make_shared<StoredModel>();
+  model->manifest = std::move(manifest);
+  model->directory = dir;
+  model->basis = std::make_shared<const SavedBasis>(std::move(*basis));
+  return std::shared_ptr<const StoredModel>(std::move(model));
 }
 
 }  // namespace meshae

@@ -121,4 +121,16 @@ class ModelStore {
 // loading the basis. DataLoss naming the file for mismatches; InvalidArgument for a malformed manifest.
 absl::StatusOr<ModelManifest> ReadAndVerifyModelDirectory(const std::string& dir, const ModelStoreOptions& options);
 
+// A model version written outside a store (`meshae-lab train --out DIR`): the same files and checks as a store
+// version, written atomically (staging sibling, fsync, rename); an existing DIR is replaced only when it is a
+// previous model directory or empty (FailedPrecondition otherwise). To serve it, copy it to
+// <store>/<manifest.name>/<manifest.version>/. Returns the directory loaded back and verified.
+absl::StatusOr<std::shared_ptr<const StoredModel>> WriteModelDirectory(const std::string& dir, ModelManifest manifest,
+                                                                        const SavedBasis& basis,
+                                                                        const ModelStore::FileWriter& write_files,
+                                                                        const ModelStoreOptions& options = {});
+// Verifies (ReadAndVerifyModelDirectory) and loads a model directory, wherever it is.
+absl::StatusOr<std::shared_ptr<const StoredModel>> LoadModelDirectory(const std::string& dir,
+                                                                       const ModelStoreOptions& options = {});
+
 }  // namespace meshae

@@ -1,0 +1,266 @@
+#include "core/model/autoencoder_training.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <numeric>
+#include <random>
+
+#include <spdlog/spdlog.h>
+
+#include "absl/strings/str_cat.h"
+#include "core/common/status_macros.h"
+#include "core/common/timer.h"
+#include "core/model/autoencoder_model_internal.h"
+#include "core/nn/torch_runtime.h"
+
+namespace meshae {
+namespace {
+
+constexpr char kCheckpointFile[] = "checkpoint.pt";
+
+// An example as tensors, built once before the first epoch.
+struct ExampleTensors {
+  nn::OperatorTensors ops;
+  torch::Tensor xyz, pool, target;
+  int template_index = 0;
+};
+
+absl::StatusOr<std::vector<ExampleTensors>> ToTensors(const AutoencoderModel& model,
+                                                      const std::vector<AutoencoderExample>& examples) {
+  const AutoencoderModel::Impl& impl = model.impl();
+  const SavedBasis& basis = *impl.basis;
+  std::vector<ExampleTensors> out;
+  out.reserve(examples.size());
+  for (const AutoencoderExample& e : examples) {
+    const std::string where = absl::StrCat("example ", e.name);
+    if (e.ops == nullptr) return absl::InvalidArgumentError(absl::StrCat(where, ": no operators"));
+    if (e.template_index < 0 || e.template_index >= static_cast<int>(basis.templates.size())) {
+      return absl::InvalidArgumentError(absl::StrCat(where, ": template index ", e.template_index, " out of range"));
+    }
+    const int64_t template_vertices = basis.templates[e.template_index].mesh.V.rows();
+    if (e.target.rows() != template_vertices) {
+      return absl::InvalidArgumentError(absl::StrCat(where, ": target has ", e.target.rows(),
+                                                     " rows, the template ", template_vertices));
+    }
+    if (e.xyz.rows() != e.ops->num_vertices()) {
+      return absl::InvalidArgumentError(absl::StrCat(where, ": ", e.xyz.rows(), " vertices but operators for ",
+                                                     e.ops->num_vertices()));
+    }
+    if (!e.xyz.allFinite() || !e.target.allFinite()) {
+      return absl::InvalidArgumentError(absl::StrCat(where, ": non-finite coordinates"));
+    }
+    ExampleTensors t;
+    absl::StatusOr<nn::OperatorTensors> ops = nn::ToOperatorTensors(*e.ops, impl.config.k_eig);
+    if (!ops.ok()) return Annotate(ops.status(), where);
+    t.ops = *std::move(ops);
+    absl::StatusOr<torch::Tensor> pool = impl.PoolingMatrix(*e.ops, e.Ytilde);
+    if (!pool.ok()) return Annotate(pool.status(), where);
+    t.pool = *std::move(pool);
+    t.xyz = nn::ToTensor(Eigen::MatrixXd(e.xyz));
+    t.target = nn::ToTensor(Eigen::MatrixXd(e.target));
+    t.template_index = e.template_index;
+    out.push_back(std::move(t));
+  }
+  return out;
+}
+
+// L1 + lambda L2 (see the header). `generator` draws the L2 subset when the template is larger than the cap.
+torch::Tensor Loss(const torch::Tensor& predicted, const torch::Tensor& target, double distance_weight,
+                   int max_vertices, std::mt19937_64* generator) {
+  torch::Tensor loss = (predicted - target).pow(2).sum(1).mean();
+  if (distance_weight > 0) {
+    const int64_t n = target.size(0);
+    torch::Tensor p = predicted, t = target;
+    if (n > max_vertices) {
+      std::vector<int64_t> all(n);
+      std::iota(all.begin(), all.end(), 0);
+      if (generator != nullptr) {
+        std::shuffle(all.begin(), all.end(), *generator);
+      }
+      all.resize(max_vertices);
+      const torch::Tensor subset = torch::tensor(all, torch::kInt64);
+      p = predicted.index_select(0, subset);  // the SAME subset for both distance matrices
+      t = target.index_select(0, subset);
+    }
+    const torch::Tensor d_true = torch::cdist(t, t), d_pred = torch::cdist(p, p);
+    loss = loss + distance_weight * (d_true - d_pred).pow(2).mean();
+  }
+  return loss;
+}
+
+double LearningRate(const AutoencoderTrainingOptions& o, int epoch) {
+  if (o.lr_step_epochs <= 0) return o.learning_rate;
+  return o.learning_rate * std::pow(o.lr_gamma, (epoch - 1) / o.lr_step_epochs);
+}
+
+absl::Status CheckOptions(const AutoencoderTrainingOptions& o) {
+  if (o.epochs < 0) return absl::InvalidArgumentError(absl::StrCat("epochs must be >= 0, got ", o.epochs));
+  if (!(o.learning_rate > 0) || !std::isfinite(o.learning_rate)) return absl::InvalidArgumentError("learning rate must be > 0");
+  if (!(o.beta1 >= 0 && o.beta1 < 1 && o.beta2 >= 0 && o.beta2 < 1)) return absl::InvalidArgumentError("Adam betas must be in [0, 1)");
+  if (!(o.lr_gamma > 0) || !std::isfinite(o.lr_gamma)) return absl::InvalidArgumentError("lr gamma must be > 0");
+  if (!(o.distance_loss_weight >= 0) || !std::isfinite(o.distance_loss_weight)) {
+    return absl::InvalidArgumentError("distance loss weight must be >= 0");
+  }
+  if (o.distance_loss_max_vertices < 2) return absl::InvalidArgumentError("distance loss needs at least 2 vertices");
+  if (o.checkpoint_every < 1) return absl::InvalidArgumentError("checkpoint_every must be >= 1");
+  if (o.resume && o.checkpoint_dir.empty()) return absl::InvalidArgumentError("resume needs a checkpoint directory");
+  return absl::OkStatus();
+}
+
+absl::Status SaveCheckpoint(const std::string& dir, nn::MeshAutoencoder& network, torch::optim::Adam& optimizer,
+                            int epoch) {
+  const std::string path = absl::StrCat(dir, "/", kCheckpointFile), temp = path + ".tmp";
+  try {
+    torch::serialize::OutputArchive archive;
+    torch::serialize::OutputArchive net_archive, opt_archive;
+    network->save(net_archive);
+    optimizer.save(opt_archive);
+    archive.write("network", net_archive);
+    archive.write("optimizer", opt_archive);
+    archive.write("epoch", torch::tensor(static_cast<int64_t>(epoch)));
+    archive.save_to(temp);
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("writing checkpoint ", temp, ": ", e.what_without_backtrace()));
+  }
+  std::error_code ec;
+  std::filesystem::rename(temp, path, ec);
+  if (ec) return absl::InternalError(absl::StrCat("renaming checkpoint onto ", path, ": ", ec.message()));
+  return absl::OkStatus();
+}
+
+// The epoch the checkpoint finished, or 0 when there is none.
+absl::StatusOr<int> LoadCheckpoint(const std::string& dir, nn::MeshAutoencoder& network,
+                                   torch::optim::Adam& optimizer) {
+  const std::string path = absl::StrCat(dir, "/", kCheckpointFile);
+  if (!std::filesystem::exists(path)) return 0;
+  try {
+    torch::serialize::InputArchive archive, net_archive, opt_archive;
+    archive.load_from(path);
+    archive.read("network", net_archive);
+    archive.read("optimizer", opt_archive);
+    network->load(net_archive);
+    optimizer.load(opt_archive);
+    torch::Tensor epoch;
+    archive.read("epoch", epoch);
+    return static_cast<int>(epoch.item<int64_t>());
+  } catch (const c10::Error& e) {
+    return absl::FailedPreconditionError(absl::StrCat("checkpoint ", path, " does not fit this model (",
+                                                      e.what_without_backtrace(), ")"));
+  }
+}
+
+}  // namespace
+
+absl::StatusOr<double> AutoencoderLoss(const AutoencoderModel& model, const AutoencoderExample& example,
+                                       double distance_loss_weight) {
+  MESHAE_ASSIGN_OR_RETURN(std::vector<ExampleTensors> tensors, ToTensors(model, {example}));
+  torch::NoGradGuard no_grad;
+  AutoencoderModel::Impl& impl = model.impl();
+  const ExampleTensors& t = tensors.front();
+  const torch::Tensor z = impl.network->Encode(t.xyz, t.ops, t.pool);
+  const torch::Tensor predicted = impl.network->Decode(z, impl.templates[t.template_index]);
+  return Loss(predicted, t.target, distance_loss_weight, std::numeric_limits<int>::max(), nullptr).item<double>();
+}
+
+absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
+                                                const std::vector<AutoencoderExample>& examples,
+                                                const AutoencoderTrainingOptions& options,
+                                                const TrainingProgressCallback& progress) {
+  MESHAE_RETURN_IF_ERROR(CheckOptions(options));
+  if (examples.empty()) return absl::InvalidArgumentError("no training examples");
+  if (options.threads > 0) nn::ConfigureTorchThreads(options.threads);
+  MESHAE_ASSIGN_OR_RETURN(const std::vector<ExampleTensors> data, ToTensors(model, examples));
+  AutoencoderModel::Impl& impl = model.impl();
+  nn::MeshAutoencoder& network = impl.network;
+
+  torch::optim::Adam optimizer(network->parameters(), torch::optim::AdamOptions(options.learning_rate)
+                                                          .betas({options.beta1, options.beta2}));
+  TrainingReport report;
+  int start_epoch = 1;
+  if (!options.checkpoint_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(options.checkpoint_dir, ec);
+    if (ec) return absl::InternalError(absl::StrCat("cannot create ", options.checkpoint_dir, ": ", ec.message()));
+    if (options.resume) {
+      MESHAE_ASSIGN_OR_RETURN(const int done, LoadCheckpoint(options.checkpoint_dir, network, optimizer));
+      report.resumed_from_epoch = done;
+      start_epoch = done + 1;
+      if (done > 0) spdlog::info("training: resumed after epoch {} from {}", done, options.checkpoint_dir);
+    }
+  }
+
+  const int64_t steps_per_epoch = static_cast<int64_t>(data.size());
+  const int64_t total_steps = steps_per_epoch * std::max(0, options.epochs - start_epoch + 1);
+  Stopwatch watch;
+  int64_t step = 0;
+  network->train();
+  absl::Status stopped;
+  for (int epoch = start_epoch; epoch <= options.epochs && stopped.ok(); ++epoch) {
+    const double lr = LearningRate(options, epoch);
+    for (auto& group : optimizer.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+    // Everything random in an epoch derives from (seed, epoch): a resumed run repeats the epochs it replaces.
+    torch::manual_seed(options.seed * 1000003 + epoch);
+    std::mt19937_64 generator(options.seed * 7919 + epoch);
+    std::vector<int64_t> order(data.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::shuffle(order.begin(), order.end(), generator);
+    double epoch_sum = 0;
+    int64_t epoch_steps = 0;
+    for (const int64_t i : order) {
+      const ExampleTensors& t = data[i];
+      double loss_value = 0;
+      try {
+        optimizer.zero_grad();
+        const torch::Tensor z = network->Encode(t.xyz, t.ops, t.pool);
+        const torch::Tensor predicted = network->Decode(z, impl.templates[t.template_index]);
+        const torch::Tensor loss = Loss(predicted, t.target, options.distance_loss_weight,
+                                        options.distance_loss_max_vertices, &generator);
+        loss.backward();
+        optimizer.step();
+        loss_value = loss.item<double>();
+      } catch (const c10::Error& e) {
+        stopped = absl::InternalError(absl::StrCat("training step on ", examples[i].name, ": ",
+                                                   e.what_without_backtrace()));
+        break;
+      }
+      if (!std::isfinite(loss_value)) {
+        stopped = absl::InternalError(absl::StrCat("training diverged: loss ", loss_value, " on ", examples[i].name,
+                                                   " in epoch ", epoch));
+        break;
+      }
+      ++step;
+      ++epoch_steps;
+      epoch_sum += loss_value;
+      if (progress) {
+        TrainingProgress p;
+        p.epoch = epoch;
+        p.epochs = options.epochs;
+        p.step = step;
+        p.total_steps = total_steps;
+        p.loss = loss_value;
+        p.epoch_loss = epoch_sum / epoch_steps;
+        p.learning_rate = lr;
+        p.elapsed_seconds = watch.Seconds();
+        p.eta_seconds = p.elapsed_seconds / step * (total_steps - step);
+        if (absl::Status s = progress(p); !s.ok()) {
+          stopped = s;
+          break;
+        }
+      }
+    }
+    if (!stopped.ok()) break;
+    report.epoch_losses.push_back(epoch_sum / std::max<int64_t>(1, epoch_steps));
+    ++report.epochs_run;
+    if (!options.checkpoint_dir.empty() && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
+      stopped = SaveCheckpoint(options.checkpoint_dir, network, optimizer, epoch);
+    }
+  }
+  network->eval();
+  MESHAE_RETURN_IF_ERROR(stopped);
+  report.seconds = watch.Seconds();
+  report.seconds_per_step = step > 0 ? report.seconds / step : 0;
+  return report;
+}
+
+}  // namespace meshae

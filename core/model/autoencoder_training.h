@@ -1,0 +1,87 @@
+// Supervised training of an AutoencoderModel (DESIGN.md section 7): Adam (lr 1e-3, betas 0.9 / 0.99), batch 1,
+// lr x 0.7 every 50 epochs, seeded shuffles, checkpoints every N epochs and resumption from the last one.
+//
+// Loss per example: L1 = (1/#V_t) sum_v ||Xhat_v - X_s[T_ts[v]]||^2, plus lambda L2 with
+// L2 = mean over pairs (a, b) of a vertex subset S of (||X_a - X_b|| - ||Xhat_a - Xhat_b||)^2, the SAME index set
+// S for both distance matrices (all template vertices, or a random `distance_loss_max_vertices` of them, drawn
+// afresh every step). lambda 0 (the default with ground-truth maps) skips L2.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/mesh/tri_mesh.h"
+#include "core/model/autoencoder_model.h"
+#include "core/spectral/mesh_operators.h"
+
+namespace meshae {
+
+// One training (or evaluation) shape, everything precomputed.
+struct AutoencoderExample {
+  std::string name;
+  std::string category;
+  int template_index = 0;
+  std::shared_ptr<const MeshOperators> ops;  // of the area-normalised shape, k_eig eigenpairs + gradients
+  VertexMatrix xyz;                          // area-normalised shape (the encoder's input)
+  Eigen::MatrixXd Ytilde;                    // k1 by k2: the shape's latent basis C_ts Ytilde_t
+  VertexMatrix target;                       // #V_t by 3: the shape on the template's vertices, X_s[T_ts]
+};
+
+struct AutoencoderTrainingOptions {
+  int epochs = 150;
+  double learning_rate = 1e-3;
+  double beta1 = 0.9, beta2 = 0.99;
+  int lr_step_epochs = 50;  // lr x lr_gamma every this many epochs (0: constant)
+  double lr_gamma = 0.7;
+  double distance_loss_weight = 0;  // lambda
+  int distance_loss_max_vertices = 20000;
+  uint64_t seed = 0;                // shuffles, dropout and distance-loss subsets
+  // Checkpoints: every `checkpoint_every` epochs (and at the end) into `checkpoint_dir` (empty: none).
+  std::string checkpoint_dir;
+  int checkpoint_every = 10;
+  bool resume = false;  // continue from the checkpoint in checkpoint_dir when there is one
+  int threads = 0;      // LibTorch intra-op threads (0: leave as configured)
+};
+
+struct TrainingProgress {
+  int epoch = 0;           // 1-based, the epoch in progress
+  int epochs = 0;
+  int64_t step = 0;        // 1-based over the whole training
+  int64_t total_steps = 0;
+  double loss = 0;         // this step's loss
+  double epoch_loss = 0;   // running mean over the epoch so far
+  double learning_rate = 0;
+  double elapsed_seconds = 0;
+  double eta_seconds = -1;
+};
+// Called after every step; a non-OK return stops training with that status (e.g. Cancelled).
+using TrainingProgressCallback = std::function<absl::Status(const TrainingProgress&)>;
+
+struct TrainingReport {
+  int epochs_run = 0;           // in this call
+  int resumed_from_epoch = 0;   // 0: from scratch
+  std::vector<double> epoch_losses;  // mean loss of every epoch run in this call
+  double seconds = 0;
+  double seconds_per_step = 0;
+};
+
+// InvalidArgument for no examples, examples that do not fit the model (template index, Ytilde or target shape),
+// or bad options; errors of checkpoint I/O (naming the file); the callback's status when it stops training.
+// Leaves the model in inference mode with the trained weights.
+absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
+                                                const std::vector<AutoencoderExample>& examples,
+                                                const AutoencoderTrainingOptions& options,
+                                                const TrainingProgressCallback& progress = nullptr);
+
+// The training loss (L1 + lambda L2 over all template vertices) of `model` on one example, without training.
+absl::StatusOr<double> AutoencoderLoss(const AutoencoderModel& model, const AutoencoderExample& example,
+                                       double distance_loss_weight = 0);
+
+}  // namespace meshae
