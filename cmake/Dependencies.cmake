@@ -7,6 +7,8 @@ find_package(draco CONFIG REQUIRED)
 find_package(spdlog CONFIG REQUIRED)
 find_package(nlohmann_json CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
+# libpng (libpng-dev): PNG output of the offscreen figure renderer (core/render).
+find_package(PNG REQUIRED)
 # gRPC + protobuf: the service API (proto/, server/, client/). Protobuf through CMake's FindProtobuf (Debian 12
 # ships no protobuf CMake config), which also provides protobuf_generate.
 find_package(Protobuf REQUIRED)

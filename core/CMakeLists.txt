@@ -1,5 +1,6 @@
 add_subdirectory(common)
 add_subdirectory(mesh)
+add_subdirectory(render)
 add_subdirectory(spectral)
 add_subdirectory(data)
 add_subdirectory(fmap)

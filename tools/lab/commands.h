@@ -17,5 +17,9 @@ void RegisterMatchEvalCommand(CLI::App& app, int& exit_code);
 void RegisterFmnCommand(CLI::App& app, int& exit_code);
 void RegisterCodecEvalCommand(CLI::App& app, int& exit_code);
 void RegisterBenchEncodeCommand(CLI::App& app, int& exit_code);
+void RegisterTrainCommand(CLI::App& app, int& exit_code);
+void RegisterEvalCommand(CLI::App& app, int& exit_code);
+void RegisterRenderCommand(CLI::App& app, int& exit_code);
+void RegisterBenchDiffusionNetCommand(CLI::App& app, int& exit_code);
 
 }  // namespace meshae::lab

@@ -3,9 +3,11 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "core/common/blas_runtime.h"
 #include "tools/lab/commands.h"
 
 int main(int argc, char** argv) {
+  meshae::EnsureFastBlasKernels(argc, argv);
   // Logs (e.g. the model store's) go to stderr: stdout carries the commands' results, often JSON.
   spdlog::set_default_logger(spdlog::stderr_color_mt("meshae-lab"));
   CLI::App app{"meshae-lab: offline tools for meshae (spectra, validation, conversion, synthetic data)"};
@@ -21,6 +23,10 @@ int main(int argc, char** argv) {
   meshae::lab::RegisterFmnCommand(app, exit_code);
   meshae::lab::RegisterCodecEvalCommand(app, exit_code);
   meshae::lab::RegisterBenchEncodeCommand(app, exit_code);
+  meshae::lab::RegisterTrainCommand(app, exit_code);
+  meshae::lab::RegisterEvalCommand(app, exit_code);
+  meshae::lab::RegisterRenderCommand(app, exit_code);
+  meshae::lab::RegisterBenchDiffusionNetCommand(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,1 @@
+meshae_core_module(render DEPS meshae::mesh meshae::common PNG::PNG)

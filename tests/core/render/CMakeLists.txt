@@ -1,0 +1,1 @@
+meshae_test_suite(render_test DEPS meshae::render meshae::mesh)

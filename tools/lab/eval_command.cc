@@ -1,0 +1,203 @@
+// meshae-lab eval --model MODEL_DIR --dataset DIR --split NAME [--maps gt|axiomatic] [--dump DIR] [--json]:
+// the paper's reconstruction metric (DESIGN.md section 2) of a trained model (any kind) on a split's test shapes,
+// side by side with the linear codec built on the model's own basis (the same k1, k2 and templates).
+//
+// Each test shape is prepared exactly as for training (core/model/autoencoder_examples.h: area normalisation,
+// operators, its map to the category's template, Ytilde_s = C_ts Ytilde_t), encoded, decoded onto the template
+// and put back into the shape's frame. The truth is the shape's own vertices at the template's correspondence,
+// X_s[T_ts]. Both are mapped into [-1,1] with the category's box over the dataset (uniform scale); reported:
+// the squared error summed over the template's vertices (`mse_sum_per_shape`, Table 1's figure) and per vertex
+// (`mse_per_vertex`), per shape, per category, and averaged. --dump writes, per shape, the input, the
+// reconstruction and the truth (both on the template's connectivity) for `meshae-lab render`.
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "core/common/status_macros.h"
+#include "core/common/timer.h"
+#include "core/data/dataset.h"
+#include "core/mesh/mesh_io.h"
+#include "core/model/autoencoder_examples.h"
+#include "core/model/linear_codec_model.h"
+#include "core/nn/torch_runtime.h"
+#include "core/service/model_trainer.h"
+#include "core/store/model_store.h"
+#include "tools/lab/commands.h"
+#include "tools/lab/lab_output.h"
+#include "tools/lab/match_settings.h"
+
+namespace meshae::lab {
+namespace {
+
+struct EvalOptions {
+  std::string model_dir, dataset_path, split, maps, dump_dir;
+  int torch_threads = 0;
+  int limit = 0;  // evaluate the first N test shapes only (0: all)
+  bool json = false;
+  AxiomaticMatchOptions match = RecommendedAxiomaticMatchOptions();
+};
+
+struct Mean {
+  int shapes = 0;
+  double sum = 0, per_vertex = 0;
+  void Add(const ReconstructionError& e) {
+    ++shapes;
+    sum += e.sum;
+    per_vertex += e.per_vertex;
+  }
+  nlohmann::json Json() const {
+    return {{"shapes", shapes},
+            {"mse_sum_per_shape", shapes ? sum / shapes : 0.0},
+            {"mse_per_vertex", shapes ? per_vertex / shapes : 0.0}};
+  }
+};
+
+absl::Status WriteDump(const std::string& dir, const std::string& name, const TriMesh& input,
+                       const TriMesh& template_mesh, const VertexMatrix& reconstruction, const VertexMatrix& truth) {
+  MESHAE_RETURN_IF_ERROR(WriteMesh(dir + "/" + name + ".input.obj", input));
+  TriMesh rec = template_mesh;
+  rec.V = reconstruction;
+  MESHAE_RETURN_IF_ERROR(WriteMesh(dir + "/" + name + ".reconstruction.obj", rec));
+  TriMesh gt = template_mesh;
+  gt.V = truth;
+  return WriteMesh(dir + "/" + name + ".truth.obj", gt);
+}
+
+int RunEval(const EvalOptions& o) {
+  Stopwatch total;
+  nn::ConfigureTorchThreads(o.torch_threads);
+  absl::StatusOr<std::shared_ptr<const StoredModel>> stored = LoadModelDirectory(o.model_dir);
+  if (!stored.ok()) return Fail(stored.status(), o.model_dir);
+  absl::StatusOr<std::shared_ptr<const LatentCodec>> codec = LoadLatentCodec(**stored);
+  if (!codec.ok()) return Fail(codec.status(), o.model_dir);
+  absl::StatusOr<LinearCodecModel> linear = LinearCodecModel::Create((*stored)->basis, CodecDetail::kNone);
+  if (!linear.ok()) return Fail(linear.status(), o.model_dir);
+  const SavedBasis& basis = *(*stored)->basis;
+
+  absl::StatusOr<Dataset> dataset = LoadDataset(o.dataset_path);
+  if (!dataset.ok()) return Fail(dataset.status(), o.dataset_path);
+  const std::string split_name = o.split.empty() ? basis.config.split : o.split;
+  absl::StatusOr<const DatasetSplit*> split = dataset->Split(split_name);
+  if (!split.ok()) return Fail(split.status(), o.dataset_path);
+
+  BasisBuildOptions build;
+  build.k1 = basis.config.k1;
+  build.k2 = basis.config.k2;
+  build.match = o.match;
+  build.template_k_eig = std::max(build.template_k_eig, (*codec)->encoder_k_eig());
+  absl::StatusOr<PointMapSource> maps = ParsePointMapSource(o.maps.empty() ? "gt" : o.maps);
+  if (!maps.ok()) return Fail(maps.status());
+  build.maps = *maps;
+  if (!o.dump_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(o.dump_dir, ec);
+    if (ec) return Fail(absl::InternalError(ec.message()), o.dump_dir);
+  }
+
+  OperatorCache cache;
+  std::map<std::string, Mean> model_by_category, linear_by_category;
+  Mean model_all, linear_all;
+  nlohmann::json shapes = nlohmann::json::array();
+  double encode_seconds = 0, decode_seconds = 0;
+  int done = 0;
+  for (const int shape : (*split)->test) {
+    if (o.limit > 0 && done >= o.limit) break;
+    absl::StatusOr<PreparedShape> prepared = PrepareShape(*dataset, shape, basis, build, cache);
+    if (!prepared.ok()) return Fail(prepared.status(), o.dataset_path);
+    const AutoencoderExample& e = prepared->example;
+    const BasisTemplate& tmpl = basis.templates[e.template_index];
+    auto score = [&](const LatentCodec& c, double* enc_s, double* dec_s,
+                     VertexMatrix* out) -> absl::StatusOr<ReconstructionError> {
+      Stopwatch w;
+      MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd z, c.Encode(*e.ops, e.Ytilde, e.xyz));
+      if (enc_s) *enc_s += w.Lap();
+      MESHAE_ASSIGN_OR_RETURN(const VertexMatrix decoded, c.Decode(e.template_index, z));
+      if (dec_s) *dec_s += w.Lap();
+      *out = prepared->normalization.Undo(decoded);
+      return BoxNormalizedSquaredError(*out, prepared->file_target, tmpl.metric_box);
+    };
+    VertexMatrix model_rec, linear_rec;
+    absl::StatusOr<ReconstructionError> model_error = score(**codec, &encode_seconds, &decode_seconds, &model_rec);
+    if (!model_error.ok()) return Fail(model_error.status(), e.name);
+    absl::StatusOr<ReconstructionError> linear_error = score(*linear, nullptr, nullptr, &linear_rec);
+    if (!linear_error.ok()) return Fail(linear_error.status(), e.name);
+    model_all.Add(*model_error);
+    linear_all.Add(*linear_error);
+    model_by_category[e.category].Add(*model_error);
+    linear_by_category[e.category].Add(*linear_error);
+    shapes.push_back({{"name", e.name},
+                      {"category", e.category},
+                      {"mse_sum", model_error->sum},
+                      {"mse_per_vertex", model_error->per_vertex},
+                      {"linear_mse_sum", linear_error->sum}});
+    if (!o.dump_dir.empty()) {
+      if (absl::Status s = WriteDump(o.dump_dir, e.name, prepared->file_mesh, tmpl.mesh, model_rec,
+                                     prepared->file_target);
+          !s.ok()) {
+        return Fail(s, o.dump_dir);
+      }
+    }
+    ++done;
+    std::fprintf(stderr, "[eval %d/%zu] %s %.4f (linear %.4f)\n", done, (*split)->test.size(), e.name.c_str(),
+                 model_error->sum, linear_error->sum);
+  }
+  if (done == 0) return Fail(absl::InvalidArgumentError("the split has no test shapes"), split_name);
+
+  nlohmann::json by_category = nlohmann::json::object();
+  for (const auto& [category, mean] : model_by_category) {
+    by_category[category] = {{"model", mean.Json()}, {"linear", linear_by_category[category].Json()}};
+  }
+  nlohmann::json out = {{"model", o.model_dir},
+                        {"kind", (*stored)->manifest.kind},
+                        {"config", nlohmann::json::parse((*stored)->manifest.config_json)},
+                        {"dataset", o.dataset_path},
+                        {"split", split_name},
+                        {"maps", PointMapSourceName(build.maps)},
+                        {"metric", "squared error on [-1,1] category-box-normalised meshes (uniform scale)"},
+                        {"mse_sum_per_shape", model_all.Json()["mse_sum_per_shape"]},
+                        {"mse_per_vertex", model_all.Json()["mse_per_vertex"]},
+                        {"shapes", done},
+                        {"linear", linear_all.Json()},
+                        {"by_category", by_category},
+                        {"per_shape", shapes},
+                        {"seconds",
+                         {{"encode_per_shape", encode_seconds / done},
+                          {"decode_per_shape", decode_seconds / done},
+                          {"total", total.Seconds()}}}};
+  if (o.json) {
+    std::cout << out.dump(2) << "\n";
+  } else {
+    std::printf("%s (%s) on %s/%s, %d test shapes: mse_sum_per_shape %.4f, per vertex %.3g; linear codec %.4f\n",
+                o.model_dir.c_str(), (*stored)->manifest.kind.c_str(), o.dataset_path.c_str(), split_name.c_str(),
+                done, model_all.sum / done, model_all.per_vertex / done, linear_all.sum / done);
+    for (const auto& [category, mean] : model_by_category) {
+      std::printf("  %-12s %.4f (linear %.4f)\n", category.c_str(), mean.sum / mean.shapes,
+                  linear_by_category[category].sum / mean.shapes);
+    }
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterEvalCommand(CLI::App& app, int& exit_code) {
+  auto o = std::make_shared<EvalOptions>();
+  CLI::App* cmd = app.add_subcommand("eval", "reconstruction error of a trained model on a split's test shapes");
+  cmd->add_option("--model", o->model_dir, "model directory (meshae-lab train --out, or a store version)")->required();
+  cmd->add_option("--dataset", o->dataset_path, "dataset directory")->required();
+  cmd->add_option("--split", o->split, "split whose test shapes are scored (default: the model's training split)");
+  cmd->add_option("--maps", o->maps, "test shapes' maps to the template: gt (default) or axiomatic")
+      ->check(CLI::IsMember({"gt", "axiomatic"}));
+  cmd->add_option("--dump", o->dump_dir, "write input, reconstruction and truth meshes per shape here");
+  cmd->add_option("--limit", o->limit, "score only the first N test shapes")->check(CLI::Range(0, 1000000));
+  cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default: all cores)")
+      ->check(CLI::Range(0, 256));
+  cmd->add_flag("--json", o->json, "print a JSON report");
+  AddAxiomaticMatchFlags(cmd, o->match);
+  cmd->callback([o, &exit_code] { exit_code = RunEval(*o); });
+}
+
+}  // namespace meshae::lab

@@ -1,0 +1,163 @@
+// meshae-lab train --dataset DIR --split NAME --maps gt --model autoencoder|linear|global-pooling [--epochs N]
+// --out MODEL_DIR [--resume] [--checkpoint-every N] [...]: trains a model offline exactly as the server's Train
+// does (core/service/model_trainer.h) and writes it as a model directory with a store version's layout
+// (manifest.json, basis/, weights.bin); copy it to <store>/<name>/<version>/ to serve it.
+//
+// Training state lives next to the output: MODEL_DIR.checkpoints/ (a checkpoint every N epochs; --resume
+// continues from it) and MODEL_DIR.operators/ (the operator cache's disk tier: every training mesh is
+// eigensolved once, ever, and a resumed or repeated run reads them back).
+#include <filesystem>
+#include <iostream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "core/common/timer.h"
+#include "core/data/dataset.h"
+#include "core/nn/torch_runtime.h"
+#include "core/service/model_trainer.h"
+#include "core/spectral/operator_cache.h"
+#include "core/store/model_store.h"
+#include "tools/lab/basis_settings.h"
+#include "tools/lab/commands.h"
+#include "tools/lab/lab_output.h"
+#include "tools/lab/model_settings.h"
+
+namespace meshae::lab {
+namespace {
+
+struct TrainOptions {
+  std::string dataset_path;
+  std::string model = "autoencoder";  // autoencoder | linear | global-pooling
+  std::string out_dir;
+  std::string name;                   // manifest name; default: the output directory's base name
+  std::string detail = "none";
+  std::string checkpoint_dir, operator_cache_dir;
+  int latent_features = 0;            // 0: the dataset's default (x k2 for global pooling)
+  int torch_threads = 0;
+  bool json = false;
+  bool k1_given = false, k2_given = false;
+  AutoencoderConfig network;
+  AutoencoderTrainingOptions training;
+  double distance_weight = -1;        // -1: 0 with ground-truth maps, 10 otherwise (DESIGN.md section 7)
+  BasisFlags basis;
+};
+
+std::string DefaultName(const std::string& out_dir) {
+  std::string base = std::filesystem::path(out_dir).lexically_normal().filename().string();
+  if (base.empty()) base = std::filesystem::path(out_dir).lexically_normal().parent_path().filename().string();
+  return CheckModelName(base).ok() ? base : "model";
+}
+
+int RunTrain(TrainOptions o) {
+  Stopwatch total;
+  if (absl::Status s = ApplyBasisFlags(o.basis); !s.ok()) return Fail(s);
+  nn::ConfigureTorchThreads(o.torch_threads);
+  nn::LogTorchRuntime();
+  absl::StatusOr<Dataset> dataset = LoadDataset(o.dataset_path);
+  if (!dataset.ok()) return Fail(dataset.status(), o.dataset_path);
+
+  const DatasetDefaults defaults = DefaultsFor(*dataset);
+  ModelTrainingSpec spec;
+  spec.build = o.basis.build;
+  if (!o.k1_given) spec.build.k1 = defaults.k1;
+  if (!o.k2_given) spec.build.k2 = std::min(defaults.k2, spec.build.k1);
+  if (spec.build.k2 > spec.build.k1) return Fail(absl::InvalidArgumentError("--k2 is larger than --k1"));
+  spec.split = o.basis.split;
+  spec.dataset_label = std::filesystem::path(o.dataset_path).lexically_normal().filename().string();
+  spec.detail = o.detail;
+  if (o.model == "linear") {
+    spec.kind = kLinearKind;
+  } else {
+    spec.kind = kAutoencoderKind;
+    spec.autoencoder = o.network;
+    spec.autoencoder.pooling = o.model == "global-pooling" ? PoolingKind::kGlobal : PoolingKind::kSpectral;
+    const int spectral_features = o.latent_features > 0 ? o.latent_features : defaults.latent_features;
+    // Global pooling keeps the latent size of the spectral model: 1 x (k2 F) instead of k2 x F.
+    spec.autoencoder.latent_features = spec.autoencoder.pooling == PoolingKind::kGlobal && o.latent_features == 0
+                                           ? spec.build.k2 * spectral_features
+                                           : spectral_features;
+    spec.training = o.training;
+    spec.training.distance_loss_weight =
+        o.distance_weight >= 0 ? o.distance_weight : (spec.build.maps == PointMapSource::kGroundTruth ? 0.0 : 10.0);
+    spec.training.checkpoint_dir = o.checkpoint_dir.empty() ? o.out_dir + ".checkpoints" : o.checkpoint_dir;
+  }
+  OperatorCacheOptions cache_options;
+  cache_options.disk_directory = o.operator_cache_dir.empty() ? o.out_dir + ".operators" : o.operator_cache_dir;
+  std::error_code ec;
+  std::filesystem::create_directories(cache_options.disk_directory, ec);
+  if (ec) return Fail(absl::InternalError(ec.message()), cache_options.disk_directory);
+  OperatorCache cache(cache_options);
+
+  absl::StatusOr<TrainedModel> trained = TrainModel(*dataset, spec, cache, StderrTrainingProgress());
+  if (!trained.ok()) return Fail(trained.status(), o.dataset_path);
+  trained->manifest.name = o.name.empty() ? DefaultName(o.out_dir) : o.name;
+  trained->manifest.version = 1;
+  absl::StatusOr<std::shared_ptr<const StoredModel>> written =
+      WriteModelDirectory(o.out_dir, trained->manifest, trained->basis, trained->FileWriter());
+  if (!written.ok()) return Fail(written.status(), o.out_dir);
+
+  nlohmann::json out = {{"out", o.out_dir},
+                        {"name", trained->manifest.name},
+                        {"kind", spec.kind},
+                        {"config", nlohmann::json::parse(trained->manifest.config_json)},
+                        {"training", nlohmann::json::parse(trained->manifest.training_json)},
+                        {"metrics", nlohmann::json::parse(trained->manifest.metrics_json)},
+                        {"threads", nn::TorchThreads()},
+                        {"seconds", {{"total", total.Seconds()}}}};
+  if (o.json) {
+    std::cout << out.dump(2) << "\n";
+  } else {
+    std::cout << "wrote " << spec.kind << " model " << trained->manifest.name << " to " << o.out_dir << " in "
+              << FormatDuration(total.Seconds());
+    if (trained->autoencoder != nullptr && !trained->training.epoch_losses.empty()) {
+      std::cout << " (" << trained->training.epochs_run << " epochs, final loss "
+                << trained->training.epoch_losses.back() << ")";
+    }
+    std::cout << "\n";
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterTrainCommand(CLI::App& app, int& exit_code) {
+  auto o = std::make_shared<TrainOptions>();
+  CLI::App* cmd = app.add_subcommand("train", "train a model (linear codec, autoencoder, global pooling) offline");
+  cmd->add_option("--dataset", o->dataset_path, "dataset directory")->required();
+  cmd->add_option("--model", o->model, "autoencoder (default), linear or global-pooling")
+      ->check(CLI::IsMember({"autoencoder", "linear", "global-pooling"}));
+  cmd->add_option("--out", o->out_dir, "model directory to write (store version layout)")->required();
+  cmd->add_option("--name", o->name, "model name in the manifest (default: the output directory's name)");
+  cmd->add_option("--detail", o->detail, "linear codec decoder: none (default) or template")
+      ->check(CLI::IsMember({"none", "template"}));
+  cmd->add_option("--epochs", o->training.epochs, "training epochs (default 150)")->check(CLI::Range(0, 1000000));
+  cmd->add_option("--features", o->latent_features,
+                  "latent features F (default: FAUST 22, GALLOP 40; global pooling: k2 x that)")
+      ->check(CLI::Range(1, 65536));
+  cmd->add_option("--width", o->network.width, "DiffusionNet width C (default 128)")->check(CLI::Range(1, 4096));
+  cmd->add_option("--blocks", o->network.blocks, "DiffusionNet blocks per network (default 4)")->check(CLI::Range(1, 64));
+  cmd->add_flag("--dropout", o->network.dropout, "dropout 0.5 in the blocks' MLPs (off by default with gt maps)");
+  cmd->add_option("--seed", o->training.seed, "seed of weights, shuffles and dropout (default 0)");
+  cmd->add_option("--lr", o->training.learning_rate, "Adam learning rate (default 1e-3)");
+  cmd->add_option("--lr-step", o->training.lr_step_epochs, "epochs between learning-rate decays (default 50)");
+  cmd->add_option("--lr-gamma", o->training.lr_gamma, "learning-rate decay factor (default 0.7)");
+  cmd->add_option("--distance-weight", o->distance_weight,
+                  "lambda of the pairwise-distance loss (default 0 with gt maps, 10 otherwise)");
+  cmd->add_option("--checkpoint-every", o->training.checkpoint_every, "epochs between checkpoints (default 10)")
+      ->check(CLI::Range(1, 1000000));
+  cmd->add_option("--checkpoint-dir", o->checkpoint_dir, "checkpoint directory (default MODEL_DIR.checkpoints)");
+  cmd->add_flag("--resume", o->training.resume, "continue from the checkpoint in the checkpoint directory");
+  cmd->add_option("--operator-cache", o->operator_cache_dir, "operator cache directory (default MODEL_DIR.operators)");
+  cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default: all cores)")
+      ->check(CLI::Range(0, 256));
+  cmd->add_flag("--json", o->json, "print a JSON report");
+  AddBasisFlags(cmd, o->basis);
+  cmd->callback([o, cmd, &exit_code] {
+    o->k1_given = cmd->count("--k1") > 0;
+    o->k2_given = cmd->count("--k2") > 0;
+    exit_code = RunTrain(*o);
+  });
+}
+
+}  // namespace meshae::lab
