@@ -1,1 +1,1 @@
-meshae_test_suite(model_test DEPS meshae::model)
+meshae_test_suite(model_test DEPS meshae::model meshae::service)

@@ -1,0 +1,307 @@
+// The learned autoencoder on a small synthetic collection (3 categories, 3 shapes each, ~500 vertices): training
+// lowers the loss and the reconstruction beats the untrained network by a wide margin; the model's weights and a
+// whole store-layout model directory reload bit for bit; global pooling is the mass-weighted mean; a resumed
+// training repeats the straight one; cancellation, bad examples and mismatched weights are refused.
+#include "core/model/autoencoder_model.h"
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/data/dataset.h"
+#include "core/data/synthetic_collection.h"
+#include "core/model/autoencoder_examples.h"
+#include "core/model/autoencoder_model_internal.h"
+#include "core/model/autoencoder_training.h"
+#include "core/model/basis_builder.h"
+#include "core/model/linear_codec_model.h"
+#include "core/service/model_trainer.h"
+#include "core/store/model_store.h"
+#include "core/nn/operator_tensors.h"
+#include "tests/testing/scratch_dir.h"
+
+namespace meshae {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+AutoencoderConfig SmallConfig() {
+  AutoencoderConfig c;
+  c.latent_features = 8;
+  c.width = 32;
+  c.blocks = 2;
+  c.k_eig = 32;
+  c.seed = 7;
+  return c;
+}
+
+AutoencoderTrainingOptions FewEpochs(int epochs) {
+  AutoencoderTrainingOptions o;
+  o.epochs = epochs;
+  o.learning_rate = 3e-3;
+  o.seed = 11;
+  return o;
+}
+
+class AutoencoderTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new testing::ScratchDir("autoencoder_test");
+    SyntheticCollectionOptions options;
+    options.seed = 5;
+    options.shapes_per_category = 3;
+    options.min_vertices = 520;
+    options.max_vertices = 600;
+    options.num_landmarks = 64;
+    options.num_threads = 2;
+    absl::StatusOr<SyntheticCollection> collection = GenerateSyntheticCollection(options);
+    ASSERT_TRUE(collection.ok()) << collection.status();
+    ASSERT_TRUE(WriteSyntheticCollection(*collection, dir_->Sub("data")).ok());
+    absl::StatusOr<Dataset> dataset = LoadDataset(dir_->Sub("data"));
+    ASSERT_TRUE(dataset.ok()) << dataset.status();
+    dataset_ = new Dataset(*std::move(dataset));
+    cache_ = new OperatorCache();
+    build_ = new BasisBuildOptions();
+    build_->cache = cache_;
+    build_->k1 = 12;
+    build_->k2 = 10;
+    build_->template_k_eig = 32;
+    absl::StatusOr<BuiltBasis> built = BuildLatentBasis(*dataset_, Split().train, *build_);
+    ASSERT_TRUE(built.ok()) << built.status();
+    basis_ = new std::shared_ptr<const SavedBasis>(std::make_shared<const SavedBasis>(built->basis));
+    absl::StatusOr<std::vector<AutoencoderExample>> examples =
+        BuildAutoencoderExamples(*dataset_, Split().train, **basis_, *build_, *cache_);
+    ASSERT_TRUE(examples.ok()) << examples.status();
+    examples_ = new std::vector<AutoencoderExample>(*std::move(examples));
+  }
+  static void TearDownTestSuite() {
+    delete examples_;
+    delete basis_;
+    delete build_;
+    delete cache_;
+    delete dataset_;
+    delete dir_;
+  }
+  static const DatasetSplit& Split() { return *dataset_->Split("default").value(); }
+  static std::shared_ptr<AutoencoderModel> Fresh(AutoencoderConfig config = SmallConfig()) {
+    absl::StatusOr<std::shared_ptr<AutoencoderModel>> model = AutoencoderModel::Create(*basis_, config);
+    EXPECT_TRUE(model.ok()) << model.status();
+    return *model;
+  }
+  static double MeanLoss(const AutoencoderModel& model) {
+    double sum = 0;
+    for (const AutoencoderExample& e : *examples_) sum += AutoencoderLoss(model, e).value();
+    return sum / examples_->size();
+  }
+  // The paper's metric on the split's test shapes.
+  static double TestError(const LatentCodec& codec) {
+    double sum = 0;
+    for (int shape : Split().test) {
+      absl::StatusOr<PreparedShape> p = PrepareShape(*dataset_, shape, **basis_, *build_, *cache_);
+      EXPECT_TRUE(p.ok()) << p.status();
+      const Eigen::MatrixXd z = codec.Encode(*p->example.ops, p->example.Ytilde, p->example.xyz).value();
+      const VertexMatrix decoded = codec.Decode(p->example.template_index, z).value();
+      const BoundingBox& box = (*basis_)->templates[p->example.template_index].metric_box;
+      sum += BoxNormalizedSquaredError(p->normalization.Undo(decoded), p->file_target, box).value().sum;
+    }
+    return sum / Split().test.size();
+  }
+
+  static testing::ScratchDir* dir_;
+  static Dataset* dataset_;
+  static OperatorCache* cache_;
+  static BasisBuildOptions* build_;
+  static std::shared_ptr<const SavedBasis>* basis_;
+  static std::vector<AutoencoderExample>* examples_;
+};
+testing::ScratchDir* AutoencoderTest::dir_ = nullptr;
+Dataset* AutoencoderTest::dataset_ = nullptr;
+OperatorCache* AutoencoderTest::cache_ = nullptr;
+BasisBuildOptions* AutoencoderTest::build_ = nullptr;
+std::shared_ptr<const SavedBasis>* AutoencoderTest::basis_ = nullptr;
+std::vector<AutoencoderExample>* AutoencoderTest::examples_ = nullptr;
+
+TEST_F(AutoencoderTest, CodeShapesFollowThePooling) {
+  std::shared_ptr<AutoencoderModel> spectral = Fresh();
+  EXPECT_EQ(spectral->code_rows(), 10);
+  EXPECT_EQ(spectral->code_cols(), 8);
+  const AutoencoderExample& e = examples_->front();
+  const Eigen::MatrixXd z = spectral->Encode(*e.ops, e.Ytilde, e.xyz).value();
+  EXPECT_EQ(z.rows(), 10);
+  EXPECT_EQ(z.cols(), 8);
+  const VertexMatrix xyz = spectral->Decode(e.template_index, z).value();
+  EXPECT_EQ(xyz.rows(), (*basis_)->templates[e.template_index].mesh.V.rows());
+
+  AutoencoderConfig global = SmallConfig();
+  global.pooling = PoolingKind::kGlobal;
+  std::shared_ptr<AutoencoderModel> pooled = Fresh(global);
+  EXPECT_EQ(pooled->code_rows(), 1);
+  const Eigen::MatrixXd g = pooled->Encode(*e.ops, e.Ytilde, e.xyz).value();
+  ASSERT_EQ(g.rows(), 1);
+  // Global pooling is the mass-weighted mean of the encoder's per-vertex features.
+  AutoencoderModel::Impl& impl = pooled->impl();
+  torch::NoGradGuard no_grad;
+  const nn::OperatorTensors ops = nn::ToOperatorTensors(*e.ops, global.k_eig).value();
+  const Eigen::MatrixXd features = nn::ToEigen(impl.network->encoder(nn::ToTensor(Eigen::MatrixXd(e.xyz)), ops));
+  const Eigen::RowVectorXd mean = (e.ops->mass.transpose() * features) / e.ops->mass.sum();
+  EXPECT_LT((g.row(0) - mean).norm(), 1e-4 * (1 + mean.norm()));
+}
+
+TEST_F(AutoencoderTest, TrainingLowersTheLossAndBeatsTheUntrainedNetwork) {
+  std::shared_ptr<AutoencoderModel> untrained = Fresh();
+  std::shared_ptr<AutoencoderModel> model = Fresh();
+  const double before = MeanLoss(*model);
+  absl::StatusOr<TrainingReport> report = TrainAutoencoder(*model, *examples_, FewEpochs(12));
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_EQ(report->epoch_losses.size(), 12u);
+  EXPECT_LT(report->epoch_losses.back(), 0.5 * report->epoch_losses.front());
+  const double after = MeanLoss(*model);
+  EXPECT_LT(after, 0.2 * before) << "before " << before << " after " << after;
+  const double untrained_error = TestError(*untrained), trained_error = TestError(*model);
+  EXPECT_LT(trained_error, 0.3 * untrained_error) << "untrained " << untrained_error << " trained " << trained_error;
+}
+
+TEST_F(AutoencoderTest, WeightsReloadBitForBit) {
+  std::shared_ptr<AutoencoderModel> model = Fresh();
+  ASSERT_TRUE(TrainAutoencoder(*model, *examples_, FewEpochs(1)).ok());
+  const std::string bytes = model->SerializeWeights();
+  AutoencoderConfig other_seed = SmallConfig();
+  other_seed.seed = 99;
+  std::shared_ptr<AutoencoderModel> reloaded = Fresh(other_seed);
+  const AutoencoderExample& e = examples_->front();
+  const Eigen::MatrixXd z = model->Encode(*e.ops, e.Ytilde, e.xyz).value();
+  EXPECT_NE(reloaded->Encode(*e.ops, e.Ytilde, e.xyz).value(), z);
+  ASSERT_TRUE(reloaded->LoadWeights(bytes).ok());
+  EXPECT_EQ(reloaded->SerializeWeights(), bytes);
+  EXPECT_EQ(reloaded->Encode(*e.ops, e.Ytilde, e.xyz).value(), z);
+  EXPECT_EQ(reloaded->Decode(e.template_index, z).value(), model->Decode(e.template_index, z).value());
+}
+
+TEST_F(AutoencoderTest, ModelDirectoryReloadsAndDecodesTheSame) {
+  testing::ScratchDir out("autoencoder_dir");
+  ModelTrainingSpec spec;
+  spec.kind = kAutoencoderKind;
+  spec.autoencoder = SmallConfig();
+  spec.training = FewEpochs(1);
+  spec.build = *build_;
+  absl::StatusOr<Dataset> dataset = LoadDataset(dir_->Sub("data"));
+  ASSERT_TRUE(dataset.ok());
+  absl::StatusOr<TrainedModel> trained = TrainModel(*dataset, spec, *cache_);
+  ASSERT_TRUE(trained.ok()) << trained.status();
+  trained->manifest.name = "tiny";
+  trained->manifest.version = 1;
+  absl::StatusOr<std::shared_ptr<const StoredModel>> written =
+      WriteModelDirectory(out.Sub("model"), trained->manifest, trained->basis, trained->FileWriter());
+  ASSERT_TRUE(written.ok()) << written.status();
+  EXPECT_TRUE(fs::exists(out.Sub("model/weights.bin")));
+  EXPECT_TRUE(fs::exists(out.Sub("model/basis/manifest.json")));
+  absl::StatusOr<std::shared_ptr<const StoredModel>> loaded = LoadModelDirectory(out.Sub("model"));
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  EXPECT_EQ((*loaded)->manifest.kind, "autoencoder");
+  absl::StatusOr<std::shared_ptr<const LatentCodec>> codec = LoadLatentCodec(**loaded);
+  ASSERT_TRUE(codec.ok()) << codec.status();
+  const AutoencoderExample& e = examples_->front();
+  const Eigen::MatrixXd z = trained->autoencoder->Encode(*e.ops, e.Ytilde, e.xyz).value();
+  EXPECT_EQ((*codec)->Encode(*e.ops, e.Ytilde, e.xyz).value(), z);
+  EXPECT_EQ((*codec)->Decode(e.template_index, z).value(), trained->autoencoder->Decode(e.template_index, z).value());
+
+  // A flipped byte in the weights is caught by the manifest's checksum.
+  {
+    std::string bytes;
+    {
+      std::ifstream in(out.Sub("model/weights.bin"), std::ios::binary);
+      bytes.assign(std::istreambuf_iterator<char>(in), {});
+    }
+    bytes[bytes.size() / 2] ^= 0x40;
+    std::ofstream(out.Sub("model/weights.bin"), std::ios::binary | std::ios::trunc) << bytes;
+  }
+  absl::StatusOr<std::shared_ptr<const StoredModel>> corrupt = LoadModelDirectory(out.Sub("model"));
+  ASSERT_FALSE(corrupt.ok());
+  EXPECT_THAT(std::string(corrupt.status().message()), HasSubstr("weights.bin"));
+}
+
+TEST_F(AutoencoderTest, ResumedTrainingRepeatsTheStraightRun) {
+  testing::ScratchDir dir("autoencoder_resume");
+  std::shared_ptr<AutoencoderModel> straight = Fresh();
+  absl::StatusOr<TrainingReport> full = TrainAutoencoder(*straight, *examples_, FewEpochs(4));
+  ASSERT_TRUE(full.ok()) << full.status();
+
+  AutoencoderTrainingOptions first = FewEpochs(2);
+  first.checkpoint_dir = dir.path();
+  first.checkpoint_every = 1;
+  std::shared_ptr<AutoencoderModel> part = Fresh();
+  ASSERT_TRUE(TrainAutoencoder(*part, *examples_, first).ok());
+  AutoencoderTrainingOptions second = FewEpochs(4);
+  second.checkpoint_dir = dir.path();
+  second.resume = true;
+  std::shared_ptr<AutoencoderModel> resumed = Fresh();  // fresh weights: everything comes from the checkpoint
+  absl::StatusOr<TrainingReport> rest = TrainAutoencoder(*resumed, *examples_, second);
+  ASSERT_TRUE(rest.ok()) << rest.status();
+  EXPECT_EQ(rest->resumed_from_epoch, 2);
+  ASSERT_EQ(rest->epoch_losses.size(), 2u);
+  EXPECT_NEAR(rest->epoch_losses[0], full->epoch_losses[2], 1e-4 * full->epoch_losses[2]);
+  EXPECT_NEAR(rest->epoch_losses[1], full->epoch_losses[3], 1e-4 * full->epoch_losses[3]);
+}
+
+TEST_F(AutoencoderTest, CancellationStopsAtTheNextStep) {
+  std::shared_ptr<AutoencoderModel> model = Fresh();
+  int calls = 0;
+  absl::StatusOr<TrainingReport> report =
+      TrainAutoencoder(*model, *examples_, FewEpochs(5), [&](const TrainingProgress& p) {
+        ++calls;
+        EXPECT_GT(p.total_steps, 0);
+        return calls == 3 ? absl::CancelledError("stop") : absl::OkStatus();
+      });
+  EXPECT_TRUE(absl::IsCancelled(report.status())) << report.status();
+  EXPECT_EQ(calls, 3);
+}
+
+TEST_F(AutoencoderTest, RefusesExamplesThatDoNotFitAndForeignWeights) {
+  std::shared_ptr<AutoencoderModel> model = Fresh();
+  std::vector<AutoencoderExample> bad = {examples_->front()};
+  bad[0].target.conservativeResize(bad[0].target.rows() - 1, 3);
+  absl::StatusOr<TrainingReport> report = TrainAutoencoder(*model, bad, FewEpochs(1));
+  ASSERT_TRUE(absl::IsInvalidArgument(report.status())) << report.status();
+  EXPECT_THAT(std::string(report.status().message()), HasSubstr("target"));
+  EXPECT_TRUE(absl::IsInvalidArgument(TrainAutoencoder(*model, {}, FewEpochs(1)).status()));
+
+  AutoencoderConfig wider = SmallConfig();
+  wider.width = 48;
+  const std::string before = model->SerializeWeights();
+  absl::Status loaded = model->LoadWeights(Fresh(wider)->SerializeWeights());
+  EXPECT_TRUE(absl::IsInvalidArgument(loaded)) << loaded;
+  EXPECT_EQ(model->SerializeWeights(), before);
+
+  const AutoencoderExample& e = examples_->front();
+  EXPECT_TRUE(absl::IsInvalidArgument(model->Decode(0, Eigen::MatrixXd::Zero(3, 3)).status()));
+  EXPECT_TRUE(absl::IsOutOfRange(model->Decode(99, Eigen::MatrixXd::Zero(10, 8)).status()));
+  EXPECT_TRUE(absl::IsInvalidArgument(model->Encode(*e.ops, e.Ytilde, VertexMatrix::Zero(3, 3)).status()));
+}
+
+TEST(AutoencoderConfigTest, JsonRoundTripAndChecks) {
+  AutoencoderConfig c;
+  c.pooling = PoolingKind::kGlobal;
+  c.latent_features = 990;
+  c.seed = 3;
+  absl::StatusOr<AutoencoderConfig> back = ParseAutoencoderConfigJson(AutoencoderConfigJson(c));
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(back->pooling, PoolingKind::kGlobal);
+  EXPECT_EQ(back->latent_features, 990);
+  EXPECT_EQ(back->seed, 3u);
+  EXPECT_FALSE(ParseAutoencoderConfigJson("[]").ok());
+  EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"width": 0})").ok());
+  EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"pooling": "max"})").ok());
+  EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"blocks": "4"})").ok());
+  EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"seed": -1})").ok());
+}
+
+}  // namespace
+}  // namespace meshae
