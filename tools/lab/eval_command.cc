@@ -34,7 +34,7 @@ namespace {
 
 struct EvalOptions {
   std::string model_dir, dataset_path, split, maps, dump_dir;
-  int torch_threads = 0;
+  int torch_threads = 1;  // measured: 2 threads oversubscribe 2 cores (docs/benchmarks.md)
   int limit = 0;  // evaluate the first N test shapes only (0: all)
   bool json = false;
   AxiomaticMatchOptions match = RecommendedAxiomaticMatchOptions();
@@ -193,7 +193,7 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"gt", "axiomatic"}));
   cmd->add_option("--dump", o->dump_dir, "write input, reconstruction and truth meshes per shape here");
   cmd->add_option("--limit", o->limit, "score only the first N test shapes")->check(CLI::Range(0, 1000000));
-  cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default: all cores)")
+  cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default 1; 0: all cores)")
       ->check(CLI::Range(0, 256));
   cmd->add_flag("--json", o->json, "print a JSON report");
   AddAxiomaticMatchFlags(cmd, o->match);

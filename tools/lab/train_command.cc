@@ -34,7 +34,7 @@ struct TrainOptions {
   std::string detail = "none";
   std::string checkpoint_dir, operator_cache_dir;
   int latent_features = 0;            // 0: the dataset's default (x k2 for global pooling)
-  int torch_threads = 0;
+  int torch_threads = 1;  // measured: 2 threads oversubscribe 2 cores (docs/benchmarks.md)
   bool json = false;
   bool k1_given = false, k2_given = false;
   AutoencoderConfig network;
@@ -52,6 +52,16 @@ std::string DefaultName(const std::string& out_dir) {
 int RunTrain(TrainOptions o) {
   Stopwatch total;
   if (absl::Status s = ApplyBasisFlags(o.basis); !s.ok()) return Fail(s);
+  {
+    // Refuse an unrelated output directory before hours of training, not after (WriteModelDirectory checks again).
+    std::error_code ec;
+    if (std::filesystem::exists(o.out_dir, ec) && !std::filesystem::is_empty(o.out_dir, ec) &&
+        !std::filesystem::exists(std::filesystem::path(o.out_dir) / "manifest.json", ec)) {
+      return Fail(absl::FailedPreconditionError("exists and is not a model directory (no manifest.json); refusing "
+                                                "to replace it"),
+                  o.out_dir);
+    }
+  }
   nn::ConfigureTorchThreads(o.torch_threads);
   nn::LogTorchRuntime();
   absl::StatusOr<Dataset> dataset = LoadDataset(o.dataset_path);
@@ -149,7 +159,7 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--checkpoint-dir", o->checkpoint_dir, "checkpoint directory (default MODEL_DIR.checkpoints)");
   cmd->add_flag("--resume", o->training.resume, "continue from the checkpoint in the checkpoint directory");
   cmd->add_option("--operator-cache", o->operator_cache_dir, "operator cache directory (default MODEL_DIR.operators)");
-  cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default: all cores)")
+  cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default 1; 0: all cores)")
       ->check(CLI::Range(0, 256));
   cmd->add_flag("--json", o->json, "print a JSON report");
   AddBasisFlags(cmd, o->basis);

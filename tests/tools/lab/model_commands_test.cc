@@ -1,0 +1,175 @@
+// meshae-lab train, eval and render as a user runs them, on a small synthetic collection (3 categories x 3 shapes,
+// ~550 vertices) with a tiny network: the model directory (store layout), the JSON reports, resuming from the
+// checkpoint, global pooling's code shape, the linear kind, the dumped meshes drawn to PNG, and the failures
+// (missing dataset, k2 > k1, an unrelated output directory, a missing model) with exit codes and messages.
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "tests/tools/lab/lab_runner.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::json;
+
+struct RunResult {
+  int exit_code = -1;
+  std::string output, errors;
+};
+
+std::string ReadAll(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+constexpr char kTiny[] = " --k1 12 --k2 10 --features 6 --width 16 --blocks 1 --lr 0.003";
+
+class ModelCommandsTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(fs::temp_directory_path() / ("meshae_model_commands_test_" + std::to_string(::getpid())));
+    fs::remove_all(*dir_);
+    fs::create_directories(*dir_);
+    const RunResult synth =
+        Run("synth " + Data() + " --seed 6 --shapes-per-category 3 --min-vertices 520 --max-vertices 600");
+    ASSERT_EQ(synth.exit_code, 0) << synth.errors;
+    train_ = new RunResult(Run("train --dataset " + Data() + " --epochs 3" + kTiny + " --out " + Sub("ae") +
+                               " --checkpoint-every 1 --json"));
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*dir_);
+    delete train_;
+    delete dir_;
+  }
+  static RunResult Run(const std::string& args) {
+    const fs::path err = *dir_ / "stderr.txt";
+    const meshae::testing::LabRunResult run = meshae::testing::RunLabBinary(args, "2>" + err.string());
+    return RunResult{run.exit_code, run.output, ReadAll(err)};
+  }
+  static Json Parse(const RunResult& run) {
+    Json j = Json::parse(run.output, nullptr, /*allow_exceptions=*/false);
+    EXPECT_FALSE(j.is_discarded()) << run.output << run.errors;
+    return j;
+  }
+  static std::string Data() { return (*dir_ / "synthetic").string(); }
+  static std::string Sub(const std::string& name) { return (*dir_ / name).string(); }
+
+  static fs::path* dir_;
+  static RunResult* train_;
+};
+fs::path* ModelCommandsTest::dir_ = nullptr;
+RunResult* ModelCommandsTest::train_ = nullptr;
+
+TEST_F(ModelCommandsTest, TrainWritesAStoreLayoutModel) {
+  ASSERT_EQ(train_->exit_code, 0) << train_->errors;
+  const Json j = Parse(*train_);
+  EXPECT_EQ(j["kind"], "autoencoder");
+  EXPECT_EQ(j["config"]["pooling"], "spectral");
+  EXPECT_EQ(j["config"]["latent_rows"], 10);
+  EXPECT_EQ(j["config"]["latent_cols"], 6);
+  ASSERT_EQ(j["training"]["epoch_losses"].size(), 3u);
+  EXPECT_LT(j["training"]["epoch_losses"][2].get<double>(), j["training"]["epoch_losses"][0].get<double>());
+  for (const char* file : {"manifest.json", "weights.bin", "basis/manifest.json"}) {
+    EXPECT_TRUE(fs::exists(fs::path(Sub("ae")) / file)) << file;
+  }
+  EXPECT_TRUE(fs::exists(Sub("ae.checkpoints/checkpoint.pt")));
+  EXPECT_FALSE(fs::is_empty(Sub("ae.operators")));  // the operators' disk tier
+  const Json manifest = Json::parse(ReadAll(fs::path(Sub("ae")) / "manifest.json"));
+  EXPECT_EQ(manifest["name"], "ae");
+  EXPECT_EQ(manifest["version"], 1);
+  EXPECT_NE(train_->errors.find("BLAS: "), std::string::npos) << train_->errors;
+}
+
+TEST_F(ModelCommandsTest, EvalReportsTheModelAndTheLinearCodec) {
+  ASSERT_EQ(train_->exit_code, 0) << train_->errors;
+  const RunResult run = Run("eval --model " + Sub("ae") + " --dataset " + Data() + " --dump " + Sub("dump") + " --json");
+  ASSERT_EQ(run.exit_code, 0) << run.errors;
+  const Json j = Parse(run);
+  EXPECT_EQ(j["kind"], "autoencoder");
+  EXPECT_EQ(j["split"], "default");
+  const int shapes = j["shapes"];
+  EXPECT_EQ(shapes, 3);  // one test shape per category
+  ASSERT_EQ(j["per_shape"].size(), 3u);
+  double sum = 0;
+  for (const Json& s : j["per_shape"]) {
+    EXPECT_GT(s["mse_sum"].get<double>(), 0);
+    EXPECT_GT(s["linear_mse_sum"].get<double>(), 0);
+    sum += s["mse_sum"].get<double>();
+  }
+  EXPECT_NEAR(j["mse_sum_per_shape"].get<double>(), sum / 3, 1e-9 * sum);
+  EXPECT_GT(j["linear"]["mse_sum_per_shape"].get<double>(), 0);
+  EXPECT_EQ(j["by_category"].size(), 3u);
+
+  // The dump feeds the renderer: input, reconstruction and truth of each test shape.
+  const std::string name = j["per_shape"][0]["name"];
+  const fs::path base = fs::path(Sub("dump")) / name;
+  for (const char* kind : {".input.obj", ".reconstruction.obj", ".truth.obj"}) {
+    ASSERT_TRUE(fs::exists(base.string() + kind)) << kind;
+  }
+  const RunResult render = Run("render --input " + base.string() + ".input.obj --reconstruction " + base.string() +
+                               ".reconstruction.obj --truth " + base.string() + ".truth.obj --out " +
+                               Sub("figure.png") + " --width 160 --height 200");
+  ASSERT_EQ(render.exit_code, 0) << render.errors;
+  EXPECT_EQ(ReadAll(Sub("figure.png")).substr(1, 3), "PNG");
+}
+
+TEST_F(ModelCommandsTest, ResumeContinuesFromTheCheckpoint) {
+  ASSERT_EQ(train_->exit_code, 0) << train_->errors;
+  fs::copy(Sub("ae.checkpoints"), Sub("resume.checkpoints"), fs::copy_options::recursive);
+  const RunResult run = Run("train --dataset " + Data() + " --epochs 5" + kTiny + " --out " + Sub("resume") +
+                            " --operator-cache " + Sub("ae.operators") + " --resume --json");
+  ASSERT_EQ(run.exit_code, 0) << run.errors;
+  const Json j = Parse(run);
+  EXPECT_EQ(j["training"]["resumed_from_epoch"], 3);
+  EXPECT_EQ(j["training"]["epochs_run"], 2);
+}
+
+TEST_F(ModelCommandsTest, GlobalPoolingAndLinearKinds) {
+  const RunResult global = Run("train --dataset " + Data() + " --model global-pooling --epochs 1 --k1 12 --k2 10 "
+                               "--width 16 --blocks 1 --out " + Sub("global") + " --json");
+  ASSERT_EQ(global.exit_code, 0) << global.errors;
+  const Json g = Parse(global);
+  EXPECT_EQ(g["config"]["pooling"], "global");
+  EXPECT_EQ(g["config"]["latent_rows"], 1);
+  EXPECT_EQ(g["config"]["latent_cols"], 10 * 22);  // k2 x the dataset's default F: the spectral model's size
+
+  const RunResult linear = Run("train --dataset " + Data() + " --model linear --k1 12 --k2 10 --out " + Sub("linear") + " --json");
+  ASSERT_EQ(linear.exit_code, 0) << linear.errors;
+  EXPECT_EQ(Parse(linear)["kind"], "linear");
+  EXPECT_FALSE(fs::exists(fs::path(Sub("linear")) / "weights.bin"));
+  const RunResult eval = Run("eval --model " + Sub("linear") + " --dataset " + Data() + " --json");
+  ASSERT_EQ(eval.exit_code, 0) << eval.errors;
+  const Json e = Parse(eval);
+  // The linear model scored against the linear codec on its own basis: the same numbers.
+  EXPECT_NEAR(e["mse_sum_per_shape"].get<double>(), e["linear"]["mse_sum_per_shape"].get<double>(), 1e-9);
+}
+
+TEST_F(ModelCommandsTest, FailuresExitOneWithAMessage) {
+  RunResult r = Run("train --dataset " + Sub("missing") + " --epochs 1 --out " + Sub("x"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.errors.find("meshae-lab: "), std::string::npos) << r.errors;
+
+  r = Run("train --dataset " + Data() + " --k1 8 --k2 10 --epochs 1 --out " + Sub("x"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.errors.find("k2"), std::string::npos) << r.errors;
+
+  fs::create_directories(Sub("unrelated"));
+  std::ofstream(Sub("unrelated/keep.txt")) << "user data";
+  r = Run("train --dataset " + Data() + " --model linear --k1 12 --k2 10 --out " + Sub("unrelated"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.errors.find("not a model directory"), std::string::npos) << r.errors;
+  EXPECT_TRUE(fs::exists(Sub("unrelated/keep.txt")));
+
+  r = Run("eval --model " + Sub("no-model") + " --dataset " + Data());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.errors.find("manifest.json"), std::string::npos) << r.errors;
+}
+
+}  // namespace
