@@ -114,6 +114,8 @@ OperationData FromProto(const pb::Operation& op) {
   out.stage = op.stage();
   out.step = op.step();
   out.total_steps = op.total_steps();
+  out.epoch = op.epoch();
+  out.epochs = op.epochs();
   out.loss = op.loss();
   out.eta_seconds = op.eta_seconds();
   out.elapsed_seconds = op.elapsed_seconds();
@@ -521,6 +523,22 @@ class Client::Impl {
     request.set_k1(data.k1);
     request.set_k2(data.k2);
     request.set_detail(data.detail);
+    if (data.autoencoder.any_set()) {
+      const AutoencoderOptionsData& a = data.autoencoder;
+      pb::AutoencoderOptions* o = request.mutable_autoencoder();
+      o->set_pooling(a.pooling);
+      o->set_latent_features(a.latent_features);
+      o->set_width(a.width);
+      o->set_blocks(a.blocks);
+      o->set_epochs(a.epochs);
+      o->set_learning_rate(a.learning_rate);
+      o->set_lr_step_epochs(a.lr_step_epochs);
+      o->set_lr_gamma(a.lr_gamma);
+      if (a.distance_loss_weight.has_value()) o->set_distance_loss_weight(*a.distance_loss_weight);
+      o->set_seed(a.seed);
+      o->set_dropout(a.dropout);
+      o->set_k_eig(a.k_eig);
+    }
     MESHAE_RETURN_IF_ERROR(CheckSize(request, "Train"));
     pb::Operation response;
     MESHAE_RETURN_IF_ERROR(Unary(data.deadline, [&](grpc::ClientContext* ctx) {

@@ -144,7 +144,9 @@ struct OperationData {
   std::string stage;
   int64_t step = 0;
   int64_t total_steps = 0;
-  double loss = 0;
+  int epoch = 0;            // from stage "training" (autoencoder) on: the epoch in progress of `epochs`; else 0
+  int epochs = 0;
+  double loss = 0;          // from stage "training" on: the epoch's running mean loss; -1 (or 0) when none
   double eta_seconds = -1;  // -1: unknown
   double elapsed_seconds = 0;
   int error_code = 0;       // google.rpc.Code when FAILED
@@ -176,6 +178,27 @@ struct ModelInfoData {
   std::string created_utc;
 };
 
+// TrainRequest.autoencoder: 0 / empty / unset is the server's default (DESIGN.md section 7).
+struct AutoencoderOptionsData {
+  std::string pooling;  // "" | "spectral" | "global"
+  int latent_features = 0;
+  int width = 0;
+  int blocks = 0;
+  int epochs = 0;
+  double learning_rate = 0;
+  int lr_step_epochs = 0;
+  double lr_gamma = 0;
+  std::optional<double> distance_loss_weight;  // unset: 0 with ground-truth maps, 10 otherwise
+  uint64_t seed = 0;
+  bool dropout = false;
+  int k_eig = 0;
+  bool any_set() const {
+    return !pooling.empty() || latent_features != 0 || width != 0 || blocks != 0 || epochs != 0 ||
+           learning_rate != 0 || lr_step_epochs != 0 || lr_gamma != 0 || distance_loss_weight.has_value() ||
+           seed != 0 || dropout || k_eig != 0;
+  }
+};
+
 struct TrainRequestData {
   std::string name;
   // Exactly one of: a dataset NAME under the server's --data-root, or a local dataset directory (read with
@@ -183,12 +206,13 @@ struct TrainRequestData {
   // category's template flagged, the default split's test shapes held out).
   std::string server_dataset;
   std::string local_dataset_dir;
-  std::string kind;    // "" = server default ("linear")
+  std::string kind;    // "" = server default ("linear") | "linear" | "autoencoder"
   std::string maps;    // "" | "gt" | "axiomatic"
   int k1 = 0;          // 0: server default
   int k2 = 0;
   std::string split;   // server datasets: split name; uploads: which split's test list to hold out ("" = default)
   std::string detail;  // "" | "none" | "template"
+  AutoencoderOptionsData autoencoder;  // sent only when some field is set (kind "autoencoder")
   std::chrono::milliseconds deadline{300000};  // the Train call itself (the upload can be large)
 };
 

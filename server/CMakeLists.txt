@@ -7,8 +7,9 @@ add_library(meshae::server ALIAS meshae_server_lib)
 target_include_directories(meshae_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(meshae_server_lib PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_link_libraries(meshae_server_lib PUBLIC meshae::service meshae::proto gRPC::grpc++ gRPC::grpc++_reflection
-                                               spdlog::spdlog CLI11::CLI11)
+                                               spdlog::spdlog CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 add_executable(meshae-server main.cc)
 target_compile_options(meshae-server PRIVATE -Wall -Wextra -Wno-unused-parameter)
-target_link_libraries(meshae-server PRIVATE meshae::server)
+# meshae::nn: LibTorch's thread settings and the start-up report of the BLAS it runs on.
+target_link_libraries(meshae-server PRIVATE meshae::server meshae::nn meshae::common)

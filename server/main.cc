@@ -1,5 +1,5 @@
 // meshae-server: serves the models of a model store over gRPC (DESIGN.md section 9).
-//   meshae-server --listen HOST:PORT --model-store DIR [--data-root DIR] [--workers N] ...
+//   meshae-server --listen HOST:PORT --model-store DIR [--data-root DIR] [--workers N] [--torch-threads N] ...
 // Prints "meshae-server listening on HOST:PORT" on stdout once it serves (port 0 picks a free one). SIGTERM or
 // SIGINT: health NOT_SERVING, training jobs cancelled, in-flight calls drained for --shutdown-grace-seconds,
 // exit 0.
@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cstring>
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
@@ -29,6 +30,8 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "core/common/blas_runtime.h"
+#include "core/nn/torch_runtime.h"
 #include "core/service/latent_service.h"
 #include "core/service/training_jobs.h"
 #include "core/spectral/operator_cache.h"
@@ -126,6 +129,15 @@ int Run(const ServerConfig& config) {
     std::error_code ec;
     std::filesystem::remove_all(upload_root, ec);
   }
+
+  // Heavy calls run on `workers` threads at once, each using LibTorch's and the BLAS's threads: by default
+  // they share the cores out so that the pools do not oversubscribe them.
+  const int torch_threads =
+      config.torch_threads > 0
+          ? config.torch_threads
+          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / std::max(1, config.workers));
+  meshae::nn::ConfigureTorchThreads(torch_threads);
+  meshae::nn::LogTorchRuntime();
 
   meshae::OperatorCacheOptions cache_options;
   cache_options.max_memory_bytes = static_cast<size_t>(config.cache_bytes);
@@ -238,6 +250,8 @@ int Run(const ServerConfig& config) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Before anything else: may re-execute the server with OpenBLAS's right kernels (core/common/blas_runtime.h).
+  meshae::EnsureFastBlasKernels(argc, argv);
   ServerConfig config;
   CLI::App app{"meshae-server: encode meshes into a shared latent space over gRPC"};
   app.add_option("--listen", config.listen, "HOST:PORT to listen on (port 0: any free port)")->required();
@@ -264,6 +278,9 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--max-watchers", config.max_watchers, "concurrent WatchOperation streams")
       ->check(CLI::Range(1, 4096));
+  app.add_option("--torch-threads", config.torch_threads,
+                 "LibTorch and BLAS threads (default: max(1, hardware threads / workers))")
+      ->check(CLI::Range(1, 1024));
   app.add_option("--log-level", config.log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
   CLI11_PARSE(app, argc, argv);

@@ -14,6 +14,7 @@
 #include "absl/strings/str_format.h"
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
+#include "core/service/model_trainer.h"
 #include "server/status_convert.h"
 #include "server/training_data.h"
 
@@ -619,6 +620,16 @@ absl::Status MeshaeServiceImpl::StartTraining(const pb::TrainRequest& request, p
       status = absl::FailedPreconditionError("maps 'gt': the training data has no ground truth");
     }
   }
+  if (status.ok() && spec.kind == kAutoencoderKind) {
+    absl::StatusOr<AutoencoderTrainSettings> settings =
+        AutoencoderSettingsFromProto(request.autoencoder(), spec.build.maps == PointMapSource::kGroundTruth);
+    if (settings.ok()) {
+      spec.autoencoder = settings->config;
+      spec.training = settings->training;
+    } else {
+      status = settings.status();
+    }
+  }
   const std::string dir = spec.dataset_dir;
   const bool remove = spec.remove_dataset_dir_when_done;
   absl::StatusOr<OperationStatus> started =
@@ -645,6 +656,23 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::Train(grpc::CallbackServerContext* 
   }
   if (check.ok() && (request->k1() < 0 || request->k2() < 0)) {
     check = absl::InvalidArgumentError(absl::StrCat("k1 = ", request->k1(), ", k2 = ", request->k2(), " < 0"));
+  }
+  const std::string kind = request->kind().empty() ? std::string(kLinearKind) : request->kind();
+  if (check.ok() && kind != kLinearKind && kind != kAutoencoderKind) {
+    check = absl::InvalidArgumentError(
+        absl::StrCat("kind '", request->kind(), "': expected linear or autoencoder"));
+  }
+  if (check.ok() && request->has_autoencoder()) {
+    if (kind != kAutoencoderKind) {
+      check = absl::InvalidArgumentError(absl::StrCat("autoencoder: options for kind 'autoencoder', not '", kind, "'"));
+    } else {
+      // The field checks that need no data (the ground-truth default of the distance loss does not matter here).
+      check = AutoencoderSettingsFromProto(request->autoencoder(), true).status();
+    }
+  }
+  if (check.ok() && kind == kAutoencoderKind && !request->detail().empty() && request->detail() != "none") {
+    check = absl::InvalidArgumentError(
+        absl::StrCat("detail '", request->detail(), "': only linear models have a decoder detail"));
   }
   if (!denied.ok() || !check.ok()) {
     FinishUnary(reactor, *log, denied.ok() ? ToGrpcStatus(check) : denied);

@@ -1,7 +1,11 @@
 #include "server/proto_convert.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <type_traits>
+
+#include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "core/common/status_macros.h"
@@ -135,6 +139,65 @@ pb::Operation::State OperationStateToProto(OperationState state) {
   return pb::Operation::STATE_UNSPECIFIED;
 }
 
+namespace {
+
+// 0: `fallback`; negative: InvalidArgument naming the field.
+template <typename T>
+absl::StatusOr<T> PositiveOrDefault(T value, T fallback, const char* field) {
+  if constexpr (std::is_floating_point_v<T>) {
+    if (!std::isfinite(value)) return absl::InvalidArgumentError(absl::StrCat("autoencoder.", field, " is not finite"));
+  }
+  if (value < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("autoencoder.", field, " = ", value, " is negative (0: the default, ", fallback, ")"));
+  }
+  return value == 0 ? fallback : value;
+}
+
+}  // namespace
+
+absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::AutoencoderOptions& options,
+                                                                      bool ground_truth_maps) {
+  AutoencoderTrainSettings out;
+  AutoencoderConfig& c = out.config;
+  AutoencoderTrainingOptions& t = out.training;
+  const AutoencoderConfig dc;
+  const AutoencoderTrainingOptions dt;
+  if (!options.pooling().empty()) {
+    absl::StatusOr<PoolingKind> pooling = ParsePoolingKind(options.pooling());
+    if (!pooling.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("autoencoder.pooling '", options.pooling(), "': expected spectral or global"));
+    }
+    c.pooling = *pooling;
+  }
+  MESHAE_ASSIGN_OR_RETURN(c.latent_features, PositiveOrDefault(options.latent_features(), dc.latent_features,
+                                                               "latent_features"));
+  MESHAE_ASSIGN_OR_RETURN(c.width, PositiveOrDefault(options.width(), dc.width, "width"));
+  MESHAE_ASSIGN_OR_RETURN(c.blocks, PositiveOrDefault(options.blocks(), dc.blocks, "blocks"));
+  MESHAE_ASSIGN_OR_RETURN(c.k_eig, PositiveOrDefault(options.k_eig(), dc.k_eig, "k_eig"));
+  c.dropout = options.dropout();
+  c.seed = options.seed();
+  MESHAE_ASSIGN_OR_RETURN(t.epochs, PositiveOrDefault(options.epochs(), dt.epochs, "epochs"));
+  MESHAE_ASSIGN_OR_RETURN(t.learning_rate,
+                          PositiveOrDefault(options.learning_rate(), dt.learning_rate, "learning_rate"));
+  MESHAE_ASSIGN_OR_RETURN(t.lr_step_epochs,
+                          PositiveOrDefault(options.lr_step_epochs(), dt.lr_step_epochs, "lr_step_epochs"));
+  MESHAE_ASSIGN_OR_RETURN(t.lr_gamma, PositiveOrDefault(options.lr_gamma(), dt.lr_gamma, "lr_gamma"));
+  if (options.has_distance_loss_weight()) {
+    const double w = options.distance_loss_weight();
+    if (!std::isfinite(w) || w < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("autoencoder.distance_loss_weight = ", w, ": must be finite and >= 0"));
+    }
+    t.distance_loss_weight = w;
+  } else {
+    t.distance_loss_weight = ground_truth_maps ? 0.0 : 10.0;
+  }
+  t.seed = options.seed();
+  return out;
+}
+
 void OperationToProto(const OperationStatus& status, pb::Operation* out) {
   out->set_id(status.id);
   out->set_state(OperationStateToProto(status.state));
@@ -159,6 +222,8 @@ void OperationToProto(const OperationStatus& status, pb::Operation* out) {
   }
   out->set_model_name(status.model_name);
   out->set_created_utc(status.created_utc);
+  out->set_epoch(status.epoch);
+  out->set_epochs(status.epochs);
 }
 
 void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& versions, pb::ModelInfo* out) {
@@ -168,9 +233,21 @@ void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& vers
   out->clear_versions();
   for (int64_t v : versions) out->add_versions(v);
   out->set_kind(m.kind);
+  // What the codec produces, as the trainer recorded it (LoadLatentCodec's code_rows / code_cols).
+  const nlohmann::json config = nlohmann::json::parse(m.config_json, nullptr, /*allow_exceptions=*/false);
+  auto config_int = [&](const char* key) -> int {
+    if (!config.is_object() || !config.contains(key) || !config[key].is_number_integer()) return 0;
+    return config[key].get<int>();
+  };
+  int rows = config_int("latent_rows");
+  int cols = config_int("latent_cols");
+  if (model.basis && m.kind == "linear") {
+    if (rows <= 0) rows = model.basis->config.k2;
+    if (cols <= 0) cols = 3;
+  }
+  out->set_latent_rows(std::max(rows, 0));
+  out->set_latent_cols(std::max(cols, 0));
   if (model.basis) {
-    out->set_latent_rows(model.basis->config.k2);
-    out->set_latent_cols(m.kind == "linear" ? 3 : 0);
     for (const BasisTemplate& t : model.basis->templates) {
       pb::TemplateInfo* info = out->add_templates();
       info->set_category(t.category);

@@ -56,10 +56,22 @@ void MatchQualityToProto(const MatchQuality& quality, meshae::v1::MatchQuality* 
 void TimingsToProto(const StageSeconds& seconds, double decode_input, double encode_output,
                     meshae::v1::StageTimings* out);
 
+// TrainRequest.autoencoder -> the network and its training options, over the defaults of DESIGN.md section 7:
+// 0 (or unset) is the default of every number, an empty pooling is "spectral"; the distance-loss weight, when
+// unset, is 0 with ground-truth maps and 10 otherwise. InvalidArgument naming the field ("autoencoder.width")
+// for negative numbers, non-finite values or an unknown pooling; the upper bounds are TrainingJobs::Start's.
+struct AutoencoderTrainSettings {
+  AutoencoderConfig config;
+  AutoencoderTrainingOptions training;
+};
+absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const meshae::v1::AutoencoderOptions& options,
+                                                                      bool ground_truth_maps);
+
 meshae::v1::Operation::State OperationStateToProto(OperationState state);
 void OperationToProto(const OperationStatus& status, meshae::v1::Operation* out);
 
-// `versions`: every served version of the model (ModelStore::Versions).
+// `versions`: every served version of the model (ModelStore::Versions). The latent shape is the manifest config's
+// latent_rows / latent_cols when it has them (what the codec produces), else k2 x 3 for a linear model.
 void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& versions, meshae::v1::ModelInfo* out);
 
 }  // namespace meshae::server

@@ -25,6 +25,7 @@ struct ServerConfig {
   double shutdown_grace_seconds = 10;
   std::string log_level = "info";
   int max_watchers = 64;
+  int torch_threads = 0;              // LibTorch + BLAS threads; 0: max(1, hardware concurrency / workers)
 };
 
 }  // namespace meshae::server

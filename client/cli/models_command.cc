@@ -1,8 +1,12 @@
-// meshae models [--json]: the served models (ListModels), as a table or as JSON.
+// meshae models [--json]: the served models (ListModels), as a table (kind, latent shape, templates, metrics) or
+// as JSON.
 #include <cstdio>
+#include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "client/cli/cli_common.h"
 
@@ -32,6 +36,17 @@ nlohmann::json ModelJson(const ModelInfoData& m) {
           {"training", EmbeddedJson(m.training_json)},
           {"metrics", EmbeddedJson(m.metrics_json)},
           {"created_utc", m.created_utc}};
+}
+
+// "key=value ..." of the metrics' numbers, for the table.
+std::string MetricsSummary(const std::string& text) {
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+  if (j.is_discarded() || !j.is_object()) return "-";
+  std::vector<std::string> parts;
+  for (const auto& [key, value] : j.items()) {
+    if (value.is_number()) parts.push_back(absl::StrFormat("%s=%.4g", key, value.get<double>()));
+  }
+  return parts.empty() ? "-" : absl::StrJoin(parts, " ");
 }
 
 }  // namespace
@@ -72,17 +87,18 @@ void RegisterModelsCommand(CLI::App& app, const GlobalOptions& global, int& exit
       std::printf("no models\n");
       return;
     }
-    std::printf("%-24s %8s %-12s %-10s %-8s %-21s %s\n", "NAME", "VERSION", "VERSIONS", "KIND", "LATENT",
-                "CREATED", "TEMPLATES");
+    std::printf("%-24s %8s %-12s %-12s %-8s %-21s %-32s %s\n", "NAME", "VERSION", "VERSIONS", "KIND", "LATENT",
+                "CREATED", "TEMPLATES", "METRICS");
     for (const ModelInfoData& m : *models) {
       std::vector<std::string> categories;
       for (const TemplateInfoData& t : m.templates) {
         categories.push_back(t.category + "(" + std::to_string(t.vertices) + "v)");
       }
       const std::string latent = std::to_string(m.latent_rows) + "x" + std::to_string(m.latent_cols);
-      std::printf("%-24s %8lld %-12s %-10s %-8s %-21s %s\n", m.name.c_str(), static_cast<long long>(m.version),
-                  absl::StrJoin(m.versions, ",").c_str(), m.kind.c_str(), latent.c_str(), m.created_utc.c_str(),
-                  absl::StrJoin(categories, " ").c_str());
+      std::printf("%-24s %8lld %-12s %-12s %-8s %-21s %-32s %s\n", m.name.c_str(),
+                  static_cast<long long>(m.version), absl::StrJoin(m.versions, ",").c_str(), m.kind.c_str(),
+                  latent.c_str(), m.created_utc.c_str(), absl::StrJoin(categories, " ").c_str(),
+                  MetricsSummary(m.metrics_json).c_str());
     }
   });
 }

@@ -1,5 +1,8 @@
 // meshae train --name NAME (--dataset DIR | --server-dataset NAME) [--maps gt|axiomatic] [--k1 N --k2 N]
-//              [--split S] [--detail none|template] [--kind K] [--wait]
+//              [--split S] [--detail none|template] [--kind linear|autoencoder] [--wait]
+//              autoencoder: [--pooling spectral|global] [--epochs N] [--latent-features F] [--width C]
+//              [--blocks N] [--lr X] [--lr-step-epochs N] [--lr-gamma X] [--distance-loss-weight X] [--seed N]
+//              [--dropout] [--k-eig N]   (0 or absent: the server's defaults, DESIGN.md section 7)
 // Prints the operation id at once. --wait follows the job (WatchOperation) with a progress bar on stderr and
 // exits non-zero when it fails or is cancelled. --dataset uploads a local dataset directory (client/meshae_client.h).
 #include <cstdio>
@@ -15,6 +18,7 @@ struct TrainArgs {
   TrainRequestData request;
   bool wait = false;
   double upload_deadline_seconds = 600;
+  double distance_loss_weight = -1;  // -1: not given
 };
 
 int RunTrain(const GlobalOptions& global, TrainArgs args) {
@@ -34,6 +38,7 @@ int RunTrain(const GlobalOptions& global, TrainArgs args) {
   absl::StatusOr<OperationData> last = (*client)->WatchOperation(op->id, [&bar](const OperationData& o) {
     // loss: the server sends -1 (or 0) when the stage has none.
     std::string suffix = absl::StrCat(o.state == "RUNNING" ? "" : o.state + " ", o.stage);
+    if (o.epochs > 0) absl::StrAppend(&suffix, " epoch ", o.epoch, "/", o.epochs);
     if (o.loss > 0) absl::StrAppend(&suffix, absl::StrFormat(" loss %.4g", o.loss));
     absl::StrAppend(&suffix, " elapsed ", FormatSeconds(o.elapsed_seconds));
     if (o.eta_seconds >= 0 && !o.done) absl::StrAppend(&suffix, " ETA ", FormatSeconds(o.eta_seconds));
@@ -70,7 +75,27 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
   cmd->add_option("--k2", r.k2, "latent basis size (0: server default 45)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--split", r.split, "split name (server dataset: its train shapes; upload: its test shapes held out)");
   cmd->add_option("--detail", r.detail, "linear codec decoder detail")->check(CLI::IsMember({"none", "template"}));
-  cmd->add_option("--kind", r.kind, "model kind (default: linear)");
+  cmd->add_option("--kind", r.kind, "model kind (default: linear)")->check(CLI::IsMember({"linear", "autoencoder"}));
+  AutoencoderOptionsData& ae = r.autoencoder;
+  cmd->add_option("--pooling", ae.pooling, "autoencoder pooling (default spectral: a k2 x F code; global: 1 x F)")
+      ->check(CLI::IsMember({"spectral", "global"}));
+  cmd->add_option("--epochs", ae.epochs, "autoencoder training epochs (0: server default 150)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--latent-features", ae.latent_features, "autoencoder latent features F (0: 22)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--width", ae.width, "DiffusionNet width (0: 128)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--blocks", ae.blocks, "DiffusionNet blocks (0: 4)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--lr", ae.learning_rate, "Adam learning rate (0: 1e-3)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--lr-step-epochs", ae.lr_step_epochs, "learning rate x gamma every N epochs (0: 50)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--lr-gamma", ae.lr_gamma, "learning rate decay (0: 0.7; 1: constant)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--distance-loss-weight", args->distance_loss_weight,
+                  "lambda of the distance loss (default: 0 with ground-truth maps, 10 otherwise)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--seed", ae.seed, "autoencoder seed (weights, shuffles)");
+  cmd->add_flag("--dropout", ae.dropout, "autoencoder dropout (default off)");
+  cmd->add_option("--k-eig", ae.k_eig, "eigenpairs DiffusionNet diffuses with (0: 128)")->check(CLI::NonNegativeNumber);
   cmd->add_flag("--wait", args->wait, "follow the job with a progress bar; exit non-zero unless it succeeds");
   cmd->add_option("--upload-deadline-seconds", args->upload_deadline_seconds, "deadline of the Train call itself")
       ->check(CLI::PositiveNumber);
@@ -80,6 +105,7 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
       exit_code = 2;
       return;
     }
+    if (args->distance_loss_weight >= 0) args->request.autoencoder.distance_loss_weight = args->distance_loss_weight;
     exit_code = RunTrain(global, *args);
   });
 }

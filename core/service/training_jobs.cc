@@ -1,10 +1,9 @@
 #include "core/service/training_jobs.h"
 
+#include <cmath>
 #include <filesystem>
 #include <random>
 #include <utility>
-
-#include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -12,12 +11,43 @@
 #include "core/common/status_macros.h"
 #include "core/common/utc_time.h"
 #include "core/data/dataset.h"
+#include "core/service/model_trainer.h"
 
 namespace meshae {
 namespace {
 
 double SecondsBetween(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
+}
+
+// The bounds TrainAutoencoder would check later, checked before the job is queued (and a cap on epochs).
+absl::Status CheckTrainingOptions(const AutoencoderTrainingOptions& o) {
+  if (o.epochs < 1 || o.epochs > kMaxTrainingEpochs) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("epochs: need 1 <= epochs <= ", kMaxTrainingEpochs, ", got ", o.epochs));
+  }
+  if (!(o.learning_rate > 0) || !std::isfinite(o.learning_rate)) {
+    return absl::InvalidArgumentError(absl::StrCat("learning_rate: must be finite and > 0, got ", o.learning_rate));
+  }
+  if (o.lr_step_epochs < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("lr_step_epochs: must be >= 0, got ", o.lr_step_epochs));
+  }
+  if (!(o.lr_gamma > 0) || !std::isfinite(o.lr_gamma)) {
+    return absl::InvalidArgumentError(absl::StrCat("lr_gamma: must be finite and > 0, got ", o.lr_gamma));
+  }
+  if (!(o.distance_loss_weight >= 0) || !std::isfinite(o.distance_loss_weight)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("distance_loss_weight: must be finite and >= 0, got ", o.distance_loss_weight));
+  }
+  if (!(o.beta1 >= 0 && o.beta1 < 1 && o.beta2 >= 0 && o.beta2 < 1)) {
+    return absl::InvalidArgumentError("Adam betas must be in [0, 1)");
+  }
+  if (o.distance_loss_max_vertices < 2) {
+    return absl::InvalidArgumentError("distance_loss_max_vertices: need at least 2");
+  }
+  if (o.checkpoint_every < 1) return absl::InvalidArgumentError("checkpoint_every: must be >= 1");
+  if (o.resume && o.checkpoint_dir.empty()) return absl::InvalidArgumentError("resume needs a checkpoint directory");
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -40,12 +70,21 @@ TrainingJobs::~TrainingJobs() { Shutdown(); }
 
 absl::StatusOr<OperationStatus> TrainingJobs::Start(TrainSpec spec) {
   MESHAE_RETURN_IF_ERROR(CheckModelName(spec.model_name));
-  if (spec.kind != "linear") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("model kind '", spec.kind, "' cannot be trained by this server (supported: linear)"));
-  }
-  if (spec.detail != "none" && spec.detail != "template") {
-    return absl::InvalidArgumentError(absl::StrCat("detail '", spec.detail, "': expected none or template"));
+  if (spec.kind == kLinearKind) {
+    if (spec.detail != "none" && spec.detail != "template") {
+      return absl::InvalidArgumentError(absl::StrCat("detail '", spec.detail, "': expected none or template"));
+    }
+  } else if (spec.kind == kAutoencoderKind) {
+    if (spec.detail != "none") {
+      return absl::InvalidArgumentError(
+          absl::StrCat("detail '", spec.detail, "': only linear models have a decoder detail"));
+    }
+    MESHAE_RETURN_IF_ERROR(CheckAutoencoderConfig(spec.autoencoder));
+    MESHAE_RETURN_IF_ERROR(CheckTrainingOptions(spec.training));
+  } else {
+    return absl::InvalidArgumentError(absl::StrCat("model kind '", spec.kind,
+                                                   "' cannot be trained by this server (supported: linear, "
+                                                   "autoencoder)"));
   }
   if (spec.dataset_dir.empty()) return absl::InvalidArgumentError("no training data");
   if (spec.build.k1 < 1 || spec.build.k2 < 1 || spec.build.k2 > spec.build.k1 || spec.build.k1 > 512) {
@@ -196,13 +235,16 @@ void TrainingJobs::Run(const std::shared_ptr<Job>& job) {
 absl::Status TrainingJobs::RunStages(const std::shared_ptr<Job>& job) {
   const TrainSpec& spec = job->spec;
   MESHAE_ASSIGN_OR_RETURN(const Dataset dataset, LoadDataset(spec.dataset_dir));
-  const std::string split_name = spec.split.empty() ? dataset.splits.front().name : spec.split;
-  MESHAE_ASSIGN_OR_RETURN(const DatasetSplit* split, dataset.Split(split_name));
-  if (split->train.empty()) return absl::InvalidArgumentError(absl::StrCat("split '", split_name, "' has no train shapes"));
 
-  BasisBuildOptions build = spec.build;
-  build.cache = cache_;
-  const BasisBuildProgressCallback progress = [&](const BasisBuildProgress& p) -> absl::Status {
+  ModelTrainingSpec training;
+  training.kind = spec.kind;
+  training.detail = spec.detail;
+  training.autoencoder = spec.autoencoder;
+  training.training = spec.training;
+  training.build = spec.build;
+  training.dataset_label = spec.dataset_label;
+  training.split = spec.split;
+  const ModelTrainingCallback progress = [&](const ModelTrainingProgress& p) -> absl::Status {
     bool cancel = false;
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -215,15 +257,24 @@ absl::Status TrainingJobs::RunStages(const std::shared_ptr<Job>& job) {
       s.stage = p.stage;
       s.step = p.step;
       s.total_steps = p.total;
-      const double in_stage = SecondsBetween(job->stage_started, now);
-      s.eta_seconds = p.step > 1 ? in_stage / (p.step - 1) * (p.total - p.step + 1) : -1;
       s.elapsed_seconds = SecondsBetween(job->started, now);
+      if (p.stage == "training") {
+        // Called after each step: the trainer's own ETA and the epoch's running mean loss.
+        s.epoch = p.epoch;
+        s.epochs = p.epochs;
+        s.loss = p.epoch_loss;
+        s.eta_seconds = p.eta_seconds;
+      } else {
+        // Called before each step: the steps done so far give the rate.
+        s.epoch = s.epochs = 0;
+        s.loss = -1;
+        const double in_stage = SecondsBetween(job->stage_started, now);
+        s.eta_seconds = p.step > 1 ? in_stage / (p.step - 1) * (p.total - p.step + 1) : -1;
+      }
     });
     return absl::OkStatus();
   };
-  MESHAE_ASSIGN_OR_RETURN(BuiltBasis built, BuildLatentBasis(dataset, split->train, build, progress));
-  built.basis.config.split = split_name;
-  built.basis.config.dataset = spec.dataset_label;
+  MESHAE_ASSIGN_OR_RETURN(TrainedModel trained, TrainModel(dataset, training, *cache_, progress));
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (job->cancel_requested) return absl::CancelledError("training cancelled");
@@ -233,32 +284,10 @@ absl::Status TrainingJobs::RunStages(const std::shared_ptr<Job>& job) {
     s.step = s.total_steps = 1;
     s.eta_seconds = -1;
   });
-
-  ModelManifest manifest;
+  ModelManifest manifest = trained.manifest;
   manifest.name = spec.model_name;
-  manifest.kind = spec.kind;
-  manifest.created_utc = UtcTimestamp();
-  manifest.config_json = nlohmann::json{{"k1", build.k1},
-                                        {"k2", build.k2},
-                                        {"maps", PointMapSourceName(build.maps)},
-                                        {"detail", spec.detail},
-                                        {"latent_cols", 3},
-                                        {"category_aligned", build.align_categories}}
-                             .dump();
-  nlohmann::json categories = nlohmann::json::array();
-  for (const BasisTemplate& t : built.basis.templates) categories.push_back(t.category);
-  manifest.training_json = nlohmann::json{{"dataset", spec.dataset_label},
-                                          {"split", split_name},
-                                          {"shapes", built.report.shape_names.size()},
-                                          {"edges", built.report.edges},
-                                          {"categories", categories},
-                                          {"seconds", built.report.seconds.total}}
-                               .dump();
-  manifest.metrics_json = nlohmann::json{{"consistency_error", built.report.consistency_error},
-                                         {"clb_constraint_error", built.report.clb_constraint_error}}
-                              .dump();
   MESHAE_ASSIGN_OR_RETURN(const std::shared_ptr<const StoredModel> published,
-                          store_->Publish(std::move(manifest), built.basis));
+                          store_->Publish(std::move(manifest), trained.basis, trained.FileWriter()));
   Finish(job, OperationState::kSucceeded, absl::OkStatus(), published->manifest.version);
   return absl::OkStatus();
 }

@@ -1,7 +1,8 @@
 // Train as a long-running job (DESIGN.md section 9): a bounded queue of training jobs run one at a time on a
 // dedicated thread, each with an observable status (stage, step, ETA, error), cancellable between steps, and
 // publishing a new model version into the ModelStore only when it finishes; a failed or cancelled job changes
-// nothing in the store.
+// nothing in the store. Every model kind trains through TrainModel (core/service/model_trainer.h), the pipeline
+// `meshae-lab train` uses too.
 #pragma once
 
 #include <chrono>
@@ -16,6 +17,8 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "core/model/autoencoder_model.h"
+#include "core/model/autoencoder_training.h"
 #include "core/model/basis_builder.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
@@ -29,10 +32,15 @@ struct OperationStatus {
   std::string id;
   std::string model_name;
   OperationState state = OperationState::kPending;
-  std::string stage;         // "queued", "operators", "maps", "basis", "publish", "done"
+  // "queued", "load", "operators", "maps", "basis", "examples" and "training" (autoencoder), "publish", "done"
+  std::string stage;
   int64_t step = 0;
   int64_t total_steps = 0;
-  double loss = -1;          // -1: the stage has none (the linear codec never has one)
+  // Set in stage "training" (autoencoder) and kept through "publish" and "done"; 0 / -1 before it and for a
+  // linear model.
+  int epoch = 0;             // the epoch in progress (1-based) of `epochs`
+  int epochs = 0;
+  double loss = -1;          // the epoch's running mean loss
   double eta_seconds = -1;   // of the current stage; -1: unknown
   double elapsed_seconds = 0;
   absl::Status error;        // FAILED: why; CANCELLED: the cancellation
@@ -46,14 +54,20 @@ struct OperationStatus {
   }
 };
 
+// Autoencoder epochs a job may ask for.
+inline constexpr int kMaxTrainingEpochs = 100000;
+
 struct TrainSpec {
   std::string model_name;
-  std::string kind = "linear";
+  std::string kind = "linear";  // "linear" | "autoencoder" (global pooling: autoencoder.pooling = kGlobal)
   std::string dataset_dir;   // a dataset directory (the caller has confined it to where it may read)
   std::string dataset_label; // what the manifest records as the dataset (a server dataset name, "uploaded")
   std::string split;         // empty: the dataset's default split
-  std::string detail = "none";
+  std::string detail = "none";  // linear only: "none" | "template"
   BasisBuildOptions build;   // its cache is replaced by the jobs' cache
+  // Autoencoder only: the network and its training (TrainModel, core/service/model_trainer.h).
+  AutoencoderConfig autoencoder;
+  AutoencoderTrainingOptions training;
   // Removed (recursively) when the job ends: uploaded datasets written to a temporary directory.
   bool remove_dataset_dir_when_done = false;
 };
@@ -70,8 +84,9 @@ class TrainingJobs {
   TrainingJobs(const TrainingJobs&) = delete;
   TrainingJobs& operator=(const TrainingJobs&) = delete;
 
-  // Queues a job. InvalidArgument for a bad model name, kind, detail or empty dataset dir (checked here, before
-  // anything runs); ResourceExhausted when the queue is full; Unavailable after Shutdown.
+  // Queues a job. InvalidArgument for a bad model name, kind, detail, k1/k2, autoencoder config or training
+  // options (epochs 1..kMaxTrainingEpochs, ...) or empty dataset dir (checked here, before anything runs);
+  // ResourceExhausted when the queue is full; Unavailable after Shutdown.
   absl::StatusOr<OperationStatus> Start(TrainSpec spec);
   absl::StatusOr<OperationStatus> Get(const std::string& id) const;  // NotFound naming the id
   // Requests cancellation: a pending job ends at once, a running one at its next step. Returns the status then.

@@ -128,6 +128,12 @@ class FakeMeshae final : public pb::Meshae::Service {
       op.set_stage("basis");
       op.set_step(step);
       op.set_total_steps(3);
+      if (step == 2) {
+        op.set_stage("training");
+        op.set_epoch(2);
+        op.set_epochs(5);
+        op.set_loss(0.125);
+      }
       if (step == 3) {
         op.mutable_result()->set_name("toy");
         op.mutable_result()->set_version(7);
@@ -275,6 +281,53 @@ TEST_F(FakeServerTest, WatchOperationFollowsToTheEnd) {
   EXPECT_EQ(last->result_model, "toy");
   EXPECT_EQ(last->result_version, 7);
   EXPECT_EQ(client_->WatchOperation("nope", nullptr).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST_F(FakeServerTest, WatchOperationCarriesEpochAndLoss) {
+  std::vector<OperationData> seen;
+  ASSERT_TRUE(client_->WatchOperation("op-1", [&](const OperationData& op) { seen.push_back(op); }).ok());
+  ASSERT_EQ(seen.size(), 3u);
+  EXPECT_EQ(seen[0].epochs, 0);
+  EXPECT_EQ(seen[1].stage, "training");
+  EXPECT_EQ(seen[1].epoch, 2);
+  EXPECT_EQ(seen[1].epochs, 5);
+  EXPECT_EQ(seen[1].loss, 0.125);
+}
+
+TEST_F(FakeServerTest, TrainSendsAutoencoderOptionsOnlyWhenSet) {
+  TrainRequestData request;
+  request.name = "toy";
+  request.server_dataset = "synth";
+  request.kind = "autoencoder";
+  ASSERT_TRUE(client_->Train(request).ok());
+  EXPECT_EQ(service_.last_train.kind(), "autoencoder");
+  EXPECT_FALSE(service_.last_train.has_autoencoder());
+
+  request.autoencoder.pooling = "global";
+  request.autoencoder.epochs = 7;
+  request.autoencoder.width = 16;
+  request.autoencoder.latent_features = 4;
+  request.autoencoder.blocks = 1;
+  request.autoencoder.learning_rate = 0.01;
+  request.autoencoder.seed = 3;
+  request.autoencoder.k_eig = 32;
+  ASSERT_TRUE(client_->Train(request).ok());
+  const pb::AutoencoderOptions& sent = service_.last_train.autoencoder();
+  ASSERT_TRUE(service_.last_train.has_autoencoder());
+  EXPECT_EQ(sent.pooling(), "global");
+  EXPECT_EQ(sent.epochs(), 7);
+  EXPECT_EQ(sent.width(), 16);
+  EXPECT_EQ(sent.latent_features(), 4);
+  EXPECT_EQ(sent.blocks(), 1);
+  EXPECT_EQ(sent.learning_rate(), 0.01);
+  EXPECT_EQ(sent.seed(), 3u);
+  EXPECT_EQ(sent.k_eig(), 32);
+  EXPECT_FALSE(sent.has_distance_loss_weight());
+
+  request.autoencoder.distance_loss_weight = 0.0;  // explicitly 0
+  ASSERT_TRUE(client_->Train(request).ok());
+  EXPECT_TRUE(service_.last_train.autoencoder().has_distance_loss_weight());
+  EXPECT_EQ(service_.last_train.autoencoder().distance_loss_weight(), 0.0);
 }
 
 TEST_F(FakeServerTest, ListModelsConverts) {

@@ -38,7 +38,8 @@ add_custom_command(
   VERBATIM)
 add_custom_target(integration_stubs ALL DEPENDS ${stubs})
 
-foreach(script test_cli_flow test_bad_requests test_python_client test_concurrency test_store_reload test_tls)
+foreach(script test_cli_flow test_bad_requests test_python_client test_concurrency test_store_reload test_tls
+               test_autoencoder)
   add_test(NAME integration.${script}
            COMMAND ${MESHAE_INTEGRATION_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${script}.py)
   set_tests_properties(integration.${script} PROPERTIES

@@ -185,6 +185,27 @@ def main():
         expect("Train with a negative k1", INV, tr(name="x", server_dataset="synth", k1=-5, k2=0))
         expect("Train with an unknown kind", INV, tr(name="x", server_dataset="synth", kind="transformer"))
         expect("Train with unknown maps", INV, tr(name="x", server_dataset="synth", maps="magic"))
+        # Autoencoder options: 0 is every number's default, negative values and unknown names are refused.
+        def ae(**options):
+            return tr(name="x", server_dataset="synth", kind="autoencoder", autoencoder=pb.AutoencoderOptions(**options))
+
+        expect("Train autoencoder with negative epochs", INV, ae(epochs=-1))
+        expect("Train autoencoder with epochs over the cap", INV, ae(epochs=100001))
+        expect("Train autoencoder with a negative width", INV, ae(width=-8))
+        expect("Train autoencoder with a width over the cap", INV, ae(width=100000))
+        expect("Train autoencoder with negative latent_features", INV, ae(latent_features=-4))
+        expect("Train autoencoder with negative blocks", INV, ae(blocks=-1))
+        expect("Train autoencoder with a negative learning rate", INV, ae(learning_rate=-0.1))
+        expect("Train autoencoder with a NaN learning rate", INV, ae(learning_rate=math.nan))
+        expect("Train autoencoder with a negative lr_gamma", INV, ae(lr_gamma=-0.5))
+        expect("Train autoencoder with a negative lr_step_epochs", INV, ae(lr_step_epochs=-2))
+        expect("Train autoencoder with a negative distance_loss_weight", INV, ae(distance_loss_weight=-1.0))
+        expect("Train autoencoder with pooling 'average'", INV, ae(pooling="average"))
+        expect("Train autoencoder with a negative k_eig", INV, ae(k_eig=-1))
+        expect("Train autoencoder with a linear decoder detail", INV,
+               tr(name="x", server_dataset="synth", kind="autoencoder", detail="template"))
+        expect("Train linear with autoencoder options", INV,
+               tr(name="x", server_dataset="synth", kind="linear", autoencoder=pb.AutoencoderOptions(epochs=3)))
         # An unknown split is not checked by Train itself: the job starts and fails at once with INVALID_ARGUMENT.
         op = s.Train(pb.TrainRequest(name="x", server_dataset="synth", k1=12, k2=10, split="nosplit"), timeout=T)
         op = harness.wait_operation(s, op.id)

@@ -1,7 +1,10 @@
 #include "server/proto_convert.h"
 
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <memory>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -131,6 +134,122 @@ TEST(ProtoConvertTest, Operation) {
   EXPECT_EQ(op.result().name(), "m");
   EXPECT_EQ(op.result().version(), 4);
   EXPECT_EQ(op.error_code(), 0);
+}
+
+TEST(ProtoConvertTest, OperationCarriesTrainingProgress) {
+  OperationStatus status;
+  status.state = OperationState::kRunning;
+  status.stage = "training";
+  status.epoch = 3;
+  status.epochs = 7;
+  status.loss = 0.25;
+  status.eta_seconds = 12;
+  pb::Operation op;
+  OperationToProto(status, &op);
+  EXPECT_EQ(op.stage(), "training");
+  EXPECT_EQ(op.epoch(), 3);
+  EXPECT_EQ(op.epochs(), 7);
+  EXPECT_EQ(op.loss(), 0.25);
+  EXPECT_EQ(op.eta_seconds(), 12);
+}
+
+TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
+  const pb::AutoencoderOptions none;
+  auto gt = AutoencoderSettingsFromProto(none, /*ground_truth_maps=*/true);
+  ASSERT_TRUE(gt.ok()) << gt.status();
+  EXPECT_EQ(gt->config.pooling, PoolingKind::kSpectral);
+  EXPECT_EQ(gt->config.latent_features, 22);
+  EXPECT_EQ(gt->config.width, 128);
+  EXPECT_EQ(gt->config.blocks, 4);
+  EXPECT_EQ(gt->config.k_eig, 128);
+  EXPECT_FALSE(gt->config.dropout);
+  EXPECT_EQ(gt->training.epochs, 150);
+  EXPECT_DOUBLE_EQ(gt->training.learning_rate, 1e-3);
+  EXPECT_EQ(gt->training.lr_step_epochs, 50);
+  EXPECT_DOUBLE_EQ(gt->training.lr_gamma, 0.7);
+  EXPECT_EQ(gt->training.distance_loss_weight, 0);
+  auto axiomatic = AutoencoderSettingsFromProto(none, /*ground_truth_maps=*/false);
+  ASSERT_TRUE(axiomatic.ok());
+  EXPECT_EQ(axiomatic->training.distance_loss_weight, 10);
+
+  pb::AutoencoderOptions o;
+  o.set_pooling("global");
+  o.set_latent_features(4);
+  o.set_width(16);
+  o.set_blocks(1);
+  o.set_epochs(2);
+  o.set_learning_rate(0.01);
+  o.set_lr_step_epochs(3);
+  o.set_lr_gamma(0.5);
+  o.set_distance_loss_weight(0);  // explicitly 0, even without ground truth
+  o.set_seed(9);
+  o.set_dropout(true);
+  o.set_k_eig(24);
+  auto set = AutoencoderSettingsFromProto(o, /*ground_truth_maps=*/false);
+  ASSERT_TRUE(set.ok()) << set.status();
+  EXPECT_EQ(set->config.pooling, PoolingKind::kGlobal);
+  EXPECT_EQ(set->config.latent_features, 4);
+  EXPECT_EQ(set->config.width, 16);
+  EXPECT_EQ(set->config.blocks, 1);
+  EXPECT_EQ(set->config.k_eig, 24);
+  EXPECT_TRUE(set->config.dropout);
+  EXPECT_EQ(set->config.seed, 9u);
+  EXPECT_EQ(set->training.epochs, 2);
+  EXPECT_DOUBLE_EQ(set->training.learning_rate, 0.01);
+  EXPECT_EQ(set->training.lr_step_epochs, 3);
+  EXPECT_DOUBLE_EQ(set->training.lr_gamma, 0.5);
+  EXPECT_EQ(set->training.distance_loss_weight, 0);
+  EXPECT_EQ(set->training.seed, 9u);
+}
+
+TEST(ProtoConvertTest, AutoencoderSettingsRefusalsNameTheField) {
+  auto refused = [](const std::function<void(pb::AutoencoderOptions&)>& change, const std::string& field) {
+    pb::AutoencoderOptions o;
+    change(o);
+    const absl::Status s = AutoencoderSettingsFromProto(o, true).status();
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << field;
+    EXPECT_NE(s.message().find(field), std::string::npos) << s;
+  };
+  refused([](auto& o) { o.set_pooling("average"); }, "autoencoder.pooling");
+  refused([](auto& o) { o.set_latent_features(-1); }, "autoencoder.latent_features");
+  refused([](auto& o) { o.set_width(-16); }, "autoencoder.width");
+  refused([](auto& o) { o.set_blocks(-1); }, "autoencoder.blocks");
+  refused([](auto& o) { o.set_epochs(-3); }, "autoencoder.epochs");
+  refused([](auto& o) { o.set_learning_rate(-1e-3); }, "autoencoder.learning_rate");
+  refused([](auto& o) { o.set_learning_rate(std::nan("")); }, "autoencoder.learning_rate");
+  refused([](auto& o) { o.set_lr_step_epochs(-1); }, "autoencoder.lr_step_epochs");
+  refused([](auto& o) { o.set_lr_gamma(-0.5); }, "autoencoder.lr_gamma");
+  refused([](auto& o) { o.set_distance_loss_weight(-1); }, "autoencoder.distance_loss_weight");
+  refused([](auto& o) { o.set_distance_loss_weight(std::numeric_limits<double>::infinity()); },
+          "autoencoder.distance_loss_weight");
+  refused([](auto& o) { o.set_k_eig(-2); }, "autoencoder.k_eig");
+}
+
+TEST(ProtoConvertTest, ModelInfoLatentShapeComesFromTheConfig) {
+  StoredModel model;
+  model.manifest.name = "m";
+  model.manifest.version = 2;
+  model.manifest.kind = "autoencoder";
+  model.manifest.config_json = R"({"k2": 6, "latent_rows": 1, "latent_cols": 4, "pooling": "global"})";
+  model.manifest.metrics_json = R"({"final_training_loss": 0.5})";
+  pb::ModelInfo info;
+  ModelInfoToProto(model, {1, 2}, &info);
+  EXPECT_EQ(info.kind(), "autoencoder");
+  EXPECT_EQ(info.latent_rows(), 1);
+  EXPECT_EQ(info.latent_cols(), 4);
+  EXPECT_EQ(info.versions_size(), 2);
+  EXPECT_EQ(info.metrics_json(), model.manifest.metrics_json);
+
+  // An old linear manifest without the latent shape: k2 x 3 from the basis.
+  auto basis = std::make_shared<SavedBasis>();
+  basis->config.k2 = 10;
+  model.basis = basis;
+  model.manifest.kind = "linear";
+  model.manifest.config_json = R"({"k1": 12, "k2": 10, "detail": "none"})";
+  info.Clear();
+  ModelInfoToProto(model, {2}, &info);
+  EXPECT_EQ(info.latent_rows(), 10);
+  EXPECT_EQ(info.latent_cols(), 3);
 }
 
 }  // namespace

@@ -1,8 +1,13 @@
 // LatentService and TrainingJobs end to end on a small synthetic collection: train a linear model as a job,
-// then encode, decode, combine and match through the service, and the service's refusals.
+// then encode, decode, combine and match through the service, and the service's refusals; and a tiny
+// autoencoder (spectral and global pooling) trained as a job and served by the same LatentService.
 #include <chrono>
+#include <cmath>
+#include <functional>
 #include <numeric>
 #include <string>
+
+#include <nlohmann/json.hpp>
 
 #include <gtest/gtest.h>
 
@@ -261,6 +266,190 @@ TEST_F(ServiceTest, JobRefusalsAndCancellation) {
   const OperationStatus cancelled = WaitDone(*jobs_, started.id);
   EXPECT_EQ(cancelled.state, OperationState::kCancelled);
   EXPECT_TRUE(store_->Versions("cancelled").empty());
+}
+
+// ------------------------------------------------------------------------------------------------ Autoencoder
+
+// A tiny autoencoder: one category of a few small shapes, a narrow one-block network, two epochs.
+class AutoencoderJobsTest : public ::testing::Test {
+ protected:
+  static constexpr int kK2 = 6;
+  static constexpr int kFeatures = 4;
+
+  static void SetUpTestSuite() {
+    data_scratch_ = new testing::ScratchDir("service_ae_data");
+    store_scratch_ = new testing::ScratchDir("service_ae_store");
+    data_dir_ = new std::string(data_scratch_->Sub("synthetic"));
+    SyntheticCollectionOptions options;
+    options.categories = {ShapeCategory::kWorm};
+    options.shapes_per_category = 3;
+    options.min_vertices = 300;
+    options.max_vertices = 360;
+    options.num_landmarks = 100;
+    WriteSyntheticCollection(GenerateSyntheticCollection(options).value(), *data_dir_).IgnoreError();
+    store_ = ModelStore::Open(store_scratch_->Sub("store")).value().release();
+    cache_ = new OperatorCache();
+    jobs_ = new TrainingJobs(store_, cache_);
+    service_ = new LatentService(store_, cache_);
+  }
+  static void TearDownTestSuite() {
+    delete service_;
+    delete jobs_;
+    delete cache_;
+    delete store_;
+    delete data_dir_;
+    delete data_scratch_;
+    delete store_scratch_;
+  }
+
+  static TrainSpec AutoencoderSpec(const std::string& name) {
+    TrainSpec spec;
+    spec.model_name = name;
+    spec.kind = "autoencoder";
+    spec.dataset_dir = *data_dir_;
+    spec.dataset_label = "synthetic";
+    spec.build.k1 = 8;
+    spec.build.k2 = kK2;
+    spec.autoencoder.latent_features = kFeatures;
+    spec.autoencoder.width = 16;
+    spec.autoencoder.blocks = 1;
+    spec.autoencoder.k_eig = 32;
+    spec.training.epochs = 2;
+    return spec;
+  }
+
+  // Waits for the job to end, noting whether it was seen in stage "training" with its epoch and loss.
+  struct Watched {
+    OperationStatus last;
+    bool saw_training = false;
+    bool saw_examples = false;
+  };
+  static Watched Watch(const std::string& id) {
+    Watched w;
+    w.last = jobs_->Get(id).value();
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(3);
+    while (!w.last.done() && std::chrono::steady_clock::now() < give_up) {
+      w.last = jobs_->WaitForChange(id, w.last.revision, std::chrono::milliseconds(500)).value();
+      if (w.last.stage == "examples") w.saw_examples = true;
+      if (w.last.stage == "training") {
+        EXPECT_GE(w.last.epoch, 1);
+        EXPECT_LE(w.last.epoch, w.last.epochs);
+        EXPECT_EQ(w.last.epochs, 2);
+        EXPECT_GE(w.last.loss, 0);
+        EXPECT_GE(w.last.step, 1);
+        EXPECT_LE(w.last.step, w.last.total_steps);
+        w.saw_training = true;
+      }
+    }
+    return w;
+  }
+
+  // The category's template, encoded and decoded through the service: the code's shape, and the decoded vertex
+  // count against the template's.
+  static void ExpectServes(const std::string& name, int rows, int cols) {
+    const Dataset dataset = LoadDataset(*data_dir_).value();
+    const DatasetCategory& category = dataset.categories.front();
+    const TriMesh mesh = LoadShapeMesh(dataset, category.template_shape).value();
+    const EncodeResult encoded = service_->Encode(name, 0, mesh, category.name, nullptr).value();
+    EXPECT_EQ(encoded.code.model, name);
+    EXPECT_EQ(encoded.code.values.rows(), rows);
+    EXPECT_EQ(encoded.code.values.cols(), cols);
+    EXPECT_TRUE(encoded.code.values.allFinite());
+    const DecodeResult decoded = service_->Decode(encoded.code, category.name, encoded.normalization, nullptr).value();
+    const auto model = store_->Get(name).value();
+    EXPECT_EQ(decoded.mesh.num_vertices(), model->basis->templates.front().mesh.num_vertices());
+    EXPECT_TRUE(decoded.mesh.V.allFinite());
+  }
+
+  static testing::ScratchDir* data_scratch_;
+  static testing::ScratchDir* store_scratch_;
+  static std::string* data_dir_;
+  static ModelStore* store_;
+  static OperatorCache* cache_;
+  static TrainingJobs* jobs_;
+  static LatentService* service_;
+};
+testing::ScratchDir* AutoencoderJobsTest::data_scratch_ = nullptr;
+testing::ScratchDir* AutoencoderJobsTest::store_scratch_ = nullptr;
+std::string* AutoencoderJobsTest::data_dir_ = nullptr;
+ModelStore* AutoencoderJobsTest::store_ = nullptr;
+OperatorCache* AutoencoderJobsTest::cache_ = nullptr;
+TrainingJobs* AutoencoderJobsTest::jobs_ = nullptr;
+LatentService* AutoencoderJobsTest::service_ = nullptr;
+
+TEST_F(AutoencoderJobsTest, TrainsPublishesAndServesASpectralAutoencoder) {
+  const Watched w = Watch(jobs_->Start(AutoencoderSpec("ae")).value().id);
+  ASSERT_EQ(w.last.state, OperationState::kSucceeded) << w.last.error;
+  EXPECT_TRUE(w.saw_examples);
+  EXPECT_TRUE(w.saw_training);
+  EXPECT_EQ(w.last.result_version, 1);
+  const auto model = store_->Get("ae").value();
+  EXPECT_EQ(model->manifest.kind, "autoencoder");
+  EXPECT_EQ(model->manifest.name, "ae");
+  const nlohmann::json config = nlohmann::json::parse(model->manifest.config_json);
+  EXPECT_EQ(config.at("latent_rows"), kK2);
+  EXPECT_EQ(config.at("latent_cols"), kFeatures);
+  EXPECT_TRUE(nlohmann::json::parse(model->manifest.metrics_json).contains("final_training_loss"));
+  EXPECT_EQ(nlohmann::json::parse(model->manifest.training_json).at("epochs_run"), 2);
+  ExpectServes("ae", kK2, kFeatures);
+}
+
+TEST_F(AutoencoderJobsTest, GlobalPoolingGivesAOneRowCode) {
+  TrainSpec spec = AutoencoderSpec("ae-global");
+  spec.autoencoder.pooling = PoolingKind::kGlobal;
+  const Watched w = Watch(jobs_->Start(spec).value().id);
+  ASSERT_EQ(w.last.state, OperationState::kSucceeded) << w.last.error;
+  EXPECT_EQ(store_->Get("ae-global").value()->manifest.kind, "autoencoder");
+  ExpectServes("ae-global", 1, kFeatures);
+}
+
+TEST_F(AutoencoderJobsTest, CancelDuringTrainingPublishesNothing) {
+  TrainSpec spec = AutoencoderSpec("ae-cancelled");
+  spec.training.epochs = 10000;  // far longer than the test waits
+  const std::string id = jobs_->Start(spec).value().id;
+  OperationStatus status = jobs_->Get(id).value();
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(2);
+  while (!status.done() && status.stage != "training" && std::chrono::steady_clock::now() < give_up) {
+    status = jobs_->WaitForChange(id, status.revision, std::chrono::milliseconds(500)).value();
+  }
+  ASSERT_EQ(status.stage, "training") << status.error;
+  EXPECT_EQ(status.epochs, 10000);
+  jobs_->Cancel(id).IgnoreError();
+  const Watched w = [&] {
+    Watched out;
+    out.last = jobs_->Get(id).value();
+    const auto stop_by = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (!out.last.done() && std::chrono::steady_clock::now() < stop_by) {
+      out.last = jobs_->WaitForChange(id, out.last.revision, std::chrono::milliseconds(500)).value();
+    }
+    return out;
+  }();
+  EXPECT_EQ(w.last.state, OperationState::kCancelled);
+  EXPECT_EQ(w.last.error.code(), absl::StatusCode::kCancelled);
+  EXPECT_TRUE(store_->Versions("ae-cancelled").empty());
+  EXPECT_EQ(store_->Get("ae-cancelled").status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST_F(AutoencoderJobsTest, StartRefusesBadAutoencoderSettings) {
+  auto refused = [](const std::function<void(TrainSpec&)>& change, const std::string& what) {
+    TrainSpec spec = AutoencoderSpec("ae-bad");
+    change(spec);
+    EXPECT_EQ(jobs_->Start(spec).status().code(), absl::StatusCode::kInvalidArgument) << what;
+  };
+  refused([](TrainSpec& s) { s.autoencoder.width = 0; }, "width 0");
+  refused([](TrainSpec& s) { s.autoencoder.blocks = 0; }, "blocks 0");
+  refused([](TrainSpec& s) { s.autoencoder.latent_features = -1; }, "latent features -1");
+  refused([](TrainSpec& s) { s.autoencoder.k_eig = 0; }, "k_eig 0");
+  refused([](TrainSpec& s) { s.training.epochs = 0; }, "epochs 0");
+  refused([](TrainSpec& s) { s.training.epochs = -5; }, "epochs -5");
+  refused([](TrainSpec& s) { s.training.epochs = kMaxTrainingEpochs + 1; }, "epochs over the cap");
+  refused([](TrainSpec& s) { s.training.learning_rate = 0; }, "learning rate 0");
+  refused([](TrainSpec& s) { s.training.lr_gamma = std::nan(""); }, "lr gamma NaN");
+  refused([](TrainSpec& s) { s.training.distance_loss_weight = -1; }, "distance loss weight -1");
+  refused([](TrainSpec& s) { s.training.lr_step_epochs = -1; }, "lr step -1");
+  refused([](TrainSpec& s) { s.detail = "template"; }, "a linear decoder detail");
+  refused([](TrainSpec& s) { s.kind = "Autoencoder"; }, "kind spelled differently");
+  EXPECT_TRUE(store_->Versions("ae-bad").empty());
 }
 
 }  // namespace
