@@ -251,7 +251,7 @@ int Run(const ServerConfig& config) {
 
 int main(int argc, char** argv) {
   // Before anything else: may re-execute the server with OpenBLAS's right kernels (core/common/blas_runtime.h).
-  meshae::EnsureFastBlasKernels(argc, argv);
+  meshae::EnsureFastMathRuntime(argc, argv);
   ServerConfig config;
   CLI::App app{"meshae-server: encode meshes into a shared latent space over gRPC"};
   app.add_option("--listen", config.listen, "HOST:PORT to listen on (port 0: any free port)")->required();

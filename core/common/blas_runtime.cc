@@ -25,6 +25,8 @@ bool IsOldOpenBlasCore(const std::string& core) {
   return false;
 }
 
+constexpr char kReexecMarker[] = "MESHAE_RUNTIME_REEXECUTED";
+
 }  // namespace
 
 BlasInfo DetectBlas() {
@@ -59,17 +61,21 @@ std::string BetterOpenBlasCore(const BlasInfo& info) {
   return "";
 }
 
-void EnsureFastBlasKernels(int argc, char** argv) {
-  if (std::getenv("OPENBLAS_CORETYPE") != nullptr) return;  // the user's choice, or we already re-executed
+void EnsureFastMathRuntime(int argc, char** argv) {
   if (const char* off = std::getenv("MESHAE_NO_BLAS_REEXEC"); off != nullptr && std::string(off) == "1") return;
-  const std::string core = BetterOpenBlasCore(DetectBlas());
-  if (core.empty()) return;
-  if (setenv("OPENBLAS_CORETYPE", core.c_str(), 1) != 0) return;
+  if (std::getenv(kReexecMarker) != nullptr) return;  // this is the re-executed process
+  bool changed = false;
+  if (std::getenv("OPENBLAS_CORETYPE") == nullptr) {  // unset: not the user's choice
+    const std::string core = BetterOpenBlasCore(DetectBlas());
+    if (!core.empty() && setenv("OPENBLAS_CORETYPE", core.c_str(), 1) == 0) changed = true;
+  }
+  if (std::getenv("OMP_WAIT_POLICY") == nullptr && setenv("OMP_WAIT_POLICY", "PASSIVE", 1) == 0) changed = true;
+  if (!changed) return;
+  setenv(kReexecMarker, "1", 1);
   std::vector<char*> args(argv, argv + argc);
   args.push_back(nullptr);
   execv("/proc/self/exe", args.data());
-  // Only reached when execv failed: go on with the kernels we have.
-  unsetenv("OPENBLAS_CORETYPE");
+  // Only reached when execv failed: go on as we are (the settings cannot take effect any more).
 }
 
 void SetBlasThreads(int threads) {

@@ -7,7 +7,7 @@
 //   - OpenBLAS's DYNAMIC_ARCH does not recognise a virtual CPU (CPUID model "Intel Xeon Processor") and falls
 //     back to its Prescott (SSE3) kernels: measured 54 GFLOP/s vs 216 with the SkylakeX kernels on this machine's
 //     AVX-512 cores. OpenBLAS only reads its override (OPENBLAS_CORETYPE) when it loads, so the fix is to set it
-//     and re-execute the program once, before anything else runs.
+//     and re-execute the program once, before anything else runs (EnsureFastMathRuntime).
 #pragma once
 
 #include <string>
@@ -28,11 +28,15 @@ BlasInfo DetectBlas();
 // because it did not recognise the CPU; empty when nothing should change.
 std::string BetterOpenBlasCore(const BlasInfo& info);
 
-// Call first thing in main(): when OpenBLAS runs kernels older than the CPU supports and the user has not set
-// OPENBLAS_CORETYPE, sets it and re-executes the program (execv of /proc/self/exe with the same arguments).
-// Returns only when no re-execution was needed or it failed (then the program goes on with the slow kernels).
-// MESHAE_NO_BLAS_REEXEC=1 disables it.
-void EnsureFastBlasKernels(int argc, char** argv);
+// Call first thing in main(). Sets, where the user has not, the environment that the math libraries only read
+// when they load, and re-executes the program once (execv of /proc/self/exe, same arguments) so that it applies:
+//   - OPENBLAS_CORETYPE, when OpenBLAS runs kernels older than the CPU supports (see above);
+//   - OMP_WAIT_POLICY=PASSIVE: LibTorch's OpenMP workers otherwise spin between parallel regions, and next to
+//     OpenBLAS's own threads on a 2-core machine that made 2 intra-op threads 3-4x slower than 1 (measured:
+//     DiffusionNet train step 1.65-1.86 s vs 0.43; passive: 0.38 s, docs/benchmarks.md).
+// Returns when nothing needed changing, after the one re-execution, or when execv failed (the program then goes on
+// as it is). MESHAE_NO_BLAS_REEXEC=1 disables it.
+void EnsureFastMathRuntime(int argc, char** argv);
 
 // Sets the BLAS library's own thread count (OpenBLAS) so that it does not oversubscribe the cores that the
 // caller's thread pools use. No-op for libraries without such a control.

@@ -2,7 +2,83 @@
 
 #include <string>
 
+#include <ATen/Parallel.h>
+
 namespace meshae::nn {
+namespace {
+
+// pre[i] = gx[i] * bre[i] + gy[i] * bim[i] from gxy = [gx | gy] and b = [bre | bim] (#V by 2C each): one pass, and
+// a backward that writes both input gradients in one pass (instead of a full-size product, a strided sum and their
+// expanded backward).
+__attribute__((target_clones("avx512f", "avx2", "default")))
+void PairedDotRows(int64_t begin, int64_t end, int64_t c, const float* gxy, const float* b, float* out) {
+  for (int64_t i = begin; i < end; ++i) {
+    const float* g = gxy + i * 2 * c;
+    const float* w = b + i * 2 * c;
+    float* o = out + i * c;
+    for (int64_t k = 0; k < c; ++k) o[k] = g[k] * w[k] + g[c + k] * w[c + k];
+  }
+}
+
+__attribute__((target_clones("avx512f", "avx2", "default")))
+void PairedDotBackwardRows(int64_t begin, int64_t end, int64_t c, const float* gxy, const float* b, const float* d,
+                           float* dgxy, float* db) {
+  for (int64_t i = begin; i < end; ++i) {
+    const float* g = gxy + i * 2 * c;
+    const float* w = b + i * 2 * c;
+    const float* di = d + i * c;
+    float* dg = dgxy + i * 2 * c;
+    float* dw = db + i * 2 * c;
+    for (int64_t k = 0; k < c; ++k) {
+      dg[k] = di[k] * w[k];
+      dg[c + k] = di[k] * w[c + k];
+      dw[k] = di[k] * g[k];
+      dw[c + k] = di[k] * g[c + k];
+    }
+  }
+}
+
+class PairedDotFunction : public torch::autograd::Function<PairedDotFunction> {
+ public:
+  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& gxy_in,
+                               const torch::Tensor& b_in) {
+    const torch::Tensor gxy = gxy_in.contiguous(), b = b_in.contiguous();
+    ctx->save_for_backward({gxy, b});
+    const int64_t n = gxy.size(0), c = gxy.size(1) / 2;
+    torch::Tensor out = torch::empty({n, c}, gxy.options());
+    const float* g = gxy.data_ptr<float>();
+    const float* w = b.data_ptr<float>();
+    float* o = out.data_ptr<float>();
+    at::parallel_for(0, n, 512, [&](int64_t lo, int64_t hi) { PairedDotRows(lo, hi, c, g, w, o); });
+    return out;
+  }
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grad_outputs) {
+    const auto saved = ctx->get_saved_variables();
+    const torch::Tensor& gxy = saved[0];
+    const torch::Tensor& b = saved[1];
+    const torch::Tensor d = grad_outputs[0].contiguous();
+    const int64_t n = gxy.size(0), c = gxy.size(1) / 2;
+    torch::Tensor dgxy = torch::empty_like(gxy), db = torch::empty_like(b);
+    const float* g = gxy.data_ptr<float>();
+    const float* w = b.data_ptr<float>();
+    const float* dp = d.data_ptr<float>();
+    float* dg = dgxy.data_ptr<float>();
+    float* dw = db.data_ptr<float>();
+    at::parallel_for(0, n, 512, [&](int64_t lo, int64_t hi) { PairedDotBackwardRows(lo, hi, c, g, w, dp, dg, dw); });
+    return {dgxy, db};
+  }
+};
+
+torch::Tensor PairedDot(const torch::Tensor& gxy, const torch::Tensor& b) {
+  if (gxy.is_cpu() && gxy.scalar_type() == torch::kFloat32 && b.scalar_type() == torch::kFloat32) {
+    return PairedDotFunction::apply(gxy, b);
+  }
+  const int64_t n = gxy.size(0), c = gxy.size(1) / 2;
+  return (gxy * b).view({n, 2, c}).sum(1);
+}
+
+}  // namespace
 
 LearnedTimeDiffusionImpl::LearnedTimeDiffusionImpl(int channels) {
   time = register_parameter("time", torch::zeros({channels}));
@@ -30,14 +106,15 @@ SpatialGradientFeaturesImpl::SpatialGradientFeaturesImpl(int channels) {
 }
 
 torch::Tensor SpatialGradientFeaturesImpl::forward(const torch::Tensor& x_diffused, const OperatorTensors& ops) {
-  const int64_t n = x_diffused.size(0);
-  // [gx; gy] from one sparse product, then each of Are, Aim applied once to both halves.
-  const torch::Tensor g = torch::mm(ops.gradients, x_diffused);  // 2#V by C
-  const torch::Tensor re = a_real(g), im = a_imag(g);
-  const torch::Tensor gx = g.narrow(0, 0, n), gy = g.narrow(0, n, n);
-  const torch::Tensor bre = re.narrow(0, 0, n) - im.narrow(0, n, n);  // Are gx - Aim gy
-  const torch::Tensor bim = re.narrow(0, n, n) + im.narrow(0, 0, n);  // Are gy + Aim gx
-  return torch::tanh(gx * bre + gy * bim);
+  // [gx | gy] (#V by 2C) from one pass over the neighbours, then Are and Aim as one 2C x 2C product:
+  //   [gx | gy] [[Are^T, Aim^T], [-Aim^T, Are^T]] = [Are gx - Aim gy | Aim gx + Are gy] = [bre | bim]
+  // (measured: narrowing a stacked 2#V by C product into gx, gy and re, im cost a zero-filled full-size tensor per
+  // slice in the backward; this layout has no slices and one larger GEMM instead of two).
+  const torch::Tensor gxy = GradientProduct(ops, x_diffused);
+  const torch::Tensor are_t = a_real->weight.t(), aim_t = a_imag->weight.t();
+  const torch::Tensor w = torch::cat({torch::cat({are_t, aim_t}, 1), torch::cat({-aim_t, are_t}, 1)}, 0);
+  const torch::Tensor b = torch::mm(gxy, w);                              // [bre | bim]
+  return torch::tanh(PairedDot(gxy, b));                                   // tanh(gx * bre + gy * bim)
 }
 
 DiffusionNetBlockImpl::DiffusionNetBlockImpl(int width, bool dropout, double dropout_probability) {

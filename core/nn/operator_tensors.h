@@ -20,6 +20,17 @@ struct OperatorTensors {
   // gradX stacked over gradY: one sparse (2 #V) by #V matrix, so that both gradient components come from one
   // sparse product (measured: one stacked COO product is faster than two, and COO beats CSR here).
   torch::Tensor gradients;
+  // The same two operators for the CPU kernel the network uses (GradientProduct below), over the union of their
+  // sparsity patterns (both are the 1-ring of L): CSR rows of [gradX | gradY] with the two values of an entry side
+  // by side, and the same for the transpose (the backward product). Measured on a 5k-vertex mesh, C = 128: the
+  // stacked COO torch::mm took 7.3 ms forward and its backward transposes and re-coalesces the matrix every step;
+  // this kernel reads each neighbour row once for both components.
+  torch::Tensor gradient_row_offsets;    // #V + 1, int64
+  torch::Tensor gradient_columns;        // nnz, int64
+  torch::Tensor gradient_values;         // nnz by 2 (x, y), float
+  torch::Tensor gradient_t_row_offsets;  // transpose: #V + 1
+  torch::Tensor gradient_t_columns;      // nnz
+  torch::Tensor gradient_t_values;       // nnz by 2
   int64_t num_vertices() const { return mass.size(0); }
   int64_t k() const { return evals.size(0); }
   size_t ApproximateBytes() const;
@@ -29,6 +40,11 @@ struct OperatorTensors {
 // missing or anything is non-finite). `device`: where the tensors live (CPU unless a CUDA build is available).
 absl::StatusOr<OperatorTensors> ToOperatorTensors(const MeshOperators& ops, int k_eig,
                                                   torch::Device device = torch::kCPU);
+
+// [gradX x | gradY x] (#V by 2C: the two gradient components of a channel side by side in a row, the layout that
+// lets the complex-linear map be one 2C x 2C product) with autograd. CPU float inputs use the CSR kernel (x's
+// backward through the transpose); otherwise (another device) the stacked COO product torch::mm(ops.gradients, x).
+torch::Tensor GradientProduct(const OperatorTensors& ops, const torch::Tensor& x);
 
 // Row-major #V by cols double matrix -> float tensor on `device`.
 torch::Tensor ToTensor(const Eigen::MatrixXd& m, torch::Device device = torch::kCPU);

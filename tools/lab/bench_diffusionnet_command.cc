@@ -12,6 +12,7 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <torch/csrc/autograd/profiler_legacy.h>
 #include <torch/torch.h>
 
 #include "core/common/timer.h"
@@ -36,6 +37,7 @@ struct BenchDiffusionNetOptions {
   int reps = 5;
   int k_eig = 128;
   bool json = false;
+  std::string profile;  // chrome trace of one extra forward + train step (LibTorch's legacy profiler)
 };
 
 double Median(std::vector<double> v) {
@@ -91,6 +93,17 @@ int RunBenchDiffusionNet(const BenchDiffusionNetOptions& options) {
     }
   }
 
+  if (!options.profile.empty()) {
+    torch::autograd::profiler::RecordProfile guard(options.profile);
+    {
+      torch::NoGradGuard no_grad;
+      net->forward(xyz, *tensors);
+    }
+    adam.zero_grad();
+    torch::mse_loss(net->forward(xyz, *tensors), target).backward();
+    adam.step();
+  }
+
   const nlohmann::json out = {
       {"vertices", mesh->num_vertices()},
       {"parameters", nn::CountParameters(*net)},
@@ -124,6 +137,7 @@ void RegisterBenchDiffusionNetCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--threads", options->threads, "LibTorch / BLAS threads (< 1: all cores)");
   cmd->add_option("--reps", options->reps, "timed repetitions (after one warm-up)")->check(CLI::Range(1, 1000));
   cmd->add_option("--k-eig", options->k_eig, "eigenpairs")->check(CLI::Range(1, 1024));
+  cmd->add_option("--profile", options->profile, "write a chrome trace of one forward + train step to this file");
   cmd->add_flag("--json", options->json, "print a JSON report");
   cmd->callback([options, &exit_code] { exit_code = RunBenchDiffusionNet(*options); });
 }

@@ -7,7 +7,7 @@
 #include "tools/lab/commands.h"
 
 int main(int argc, char** argv) {
-  meshae::EnsureFastBlasKernels(argc, argv);
+  meshae::EnsureFastMathRuntime(argc, argv);
   // Logs (e.g. the model store's) go to stderr: stdout carries the commands' results, often JSON.
   spdlog::set_default_logger(spdlog::stderr_color_mt("meshae-lab"));
   CLI::App app{"meshae-lab: offline tools for meshae (spectra, validation, conversion, synthetic data)"};
