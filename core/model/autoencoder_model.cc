@@ -153,9 +153,15 @@ absl::StatusOr<Eigen::MatrixXd> AutoencoderModel::Encode(const MeshOperators& sh
   if (!normalized_xyz.allFinite()) return absl::InvalidArgumentError("shape has non-finite coordinates");
   MESHAE_ASSIGN_OR_RETURN(const nn::OperatorTensors ops, nn::ToOperatorTensors(shape_ops, impl_->config.k_eig));
   MESHAE_ASSIGN_OR_RETURN(const torch::Tensor pool, impl_->PoolingMatrix(shape_ops, Ytilde_s));
-  torch::NoGradGuard no_grad;
-  const torch::Tensor z = impl_->network->Encode(nn::ToTensor(Eigen::MatrixXd(normalized_xyz)), ops, pool);
-  Eigen::MatrixXd out = nn::ToEigen(z);
+  Eigen::MatrixXd out;
+  try {
+    torch::NoGradGuard no_grad;
+    out = nn::ToEigen(impl_->network->Encode(nn::ToTensor(Eigen::MatrixXd(normalized_xyz)), ops, pool));
+  } catch (const c10::Error& e) {
+    // Never let LibTorch take the serving process down: the inputs were checked, so this is our bug or a resource
+    // limit; report it on this request.
+    return absl::InternalError(absl::StrCat("encoder: ", e.what_without_backtrace()));
+  }
   if (!out.allFinite()) return absl::InternalError("the encoder produced non-finite values");
   return out;
 }
@@ -170,9 +176,13 @@ absl::StatusOr<VertexMatrix> AutoencoderModel::Decode(int template_index, const 
                                                    code_rows(), " by ", code_cols()));
   }
   if (!z.allFinite()) return absl::InvalidArgumentError("latent code has non-finite entries");
-  torch::NoGradGuard no_grad;
-  const torch::Tensor xyz = impl_->network->Decode(nn::ToTensor(z), impl_->templates[template_index]);
-  VertexMatrix out = nn::ToEigen(xyz);
+  VertexMatrix out;
+  try {
+    torch::NoGradGuard no_grad;
+    out = nn::ToEigen(impl_->network->Decode(nn::ToTensor(z), impl_->templates[template_index]));
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("decoder: ", e.what_without_backtrace()));
+  }
   if (!out.allFinite()) return absl::InternalError("the decoder produced non-finite values");
   return out;
 }
