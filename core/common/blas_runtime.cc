@@ -71,7 +71,7 @@ void EnsureFastMathRuntime(int argc, char** argv) {
   }
   if (std::getenv("OMP_WAIT_POLICY") == nullptr && setenv("OMP_WAIT_POLICY", "PASSIVE", 1) == 0) changed = true;
   if (!changed) return;
-  setenv(kReexecMarker, "1", 1);
+  if (setenv(kReexecMarker, "1", 1) != 0) return;  // without the marker the new process could re-execute again
   std::vector<char*> args(argv, argv + argc);
   args.push_back(nullptr);
   execv("/proc/self/exe", args.data());

@@ -41,6 +41,17 @@ absl::Status CheckAutoencoderConfig(const AutoencoderConfig& c) {
   if (c.width < 1 || c.width > 4096) return absl::InvalidArgumentError(absl::StrCat("width must be in [1, 4096], got ", c.width));
   if (c.blocks < 1 || c.blocks > 64) return absl::InvalidArgumentError(absl::StrCat("blocks must be in [1, 64], got ", c.blocks));
   if (c.k_eig < 1 || c.k_eig > 4096) return absl::InvalidArgumentError(absl::StrCat("k_eig must be in [1, 4096], got ", c.k_eig));
+  // Each field may be in range and the network still too large to hold (width 4096 x 64 blocks is ~15e9 weights):
+  // cap the total, computed as DiffusionNet lays it out (7 C^2 + 4 C per block).
+  const double C = c.width, F = c.latent_features;
+  const double per_block = 7 * C * C + 4 * C;
+  const double encoder = 4 * C + c.blocks * per_block + C * F + F;
+  const double decoder = (F + 3) * C + C + c.blocks * per_block + 3 * C + 3;
+  if (encoder + decoder > kMaxAutoencoderParameters) {
+    return absl::InvalidArgumentError(absl::StrCat("the network would have ", static_cast<int64_t>(encoder + decoder),
+                                                   " parameters; at most ", kMaxAutoencoderParameters,
+                                                   " (lower width, blocks or latent_features)"));
+  }
   return absl::OkStatus();
 }
 
@@ -151,16 +162,22 @@ absl::StatusOr<Eigen::MatrixXd> AutoencoderModel::Encode(const MeshOperators& sh
                                                    shape_ops.num_vertices()));
   }
   if (!normalized_xyz.allFinite()) return absl::InvalidArgumentError("shape has non-finite coordinates");
-  MESHAE_ASSIGN_OR_RETURN(const nn::OperatorTensors ops, nn::ToOperatorTensors(shape_ops, impl_->config.k_eig));
-  MESHAE_ASSIGN_OR_RETURN(const torch::Tensor pool, impl_->PoolingMatrix(shape_ops, Ytilde_s));
+  if (impl_->config.pooling == PoolingKind::kSpectral && Ytilde_s.cols() != code_rows()) {
+    return absl::InvalidArgumentError(absl::StrCat("shape basis has ", Ytilde_s.cols(), " columns, the model's k2 is ",
+                                                   code_rows()));
+  }
   Eigen::MatrixXd out;
   try {
+    MESHAE_ASSIGN_OR_RETURN(const nn::OperatorTensors ops, nn::ToOperatorTensors(shape_ops, impl_->config.k_eig));
+    MESHAE_ASSIGN_OR_RETURN(const torch::Tensor pool, impl_->PoolingMatrix(shape_ops, Ytilde_s));
     torch::NoGradGuard no_grad;
     out = nn::ToEigen(impl_->network->Encode(nn::ToTensor(Eigen::MatrixXd(normalized_xyz)), ops, pool));
   } catch (const c10::Error& e) {
     // Never let LibTorch take the serving process down: the inputs were checked, so this is our bug or a resource
     // limit; report it on this request.
     return absl::InternalError(absl::StrCat("encoder: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("encoder: ", e.what()));
   }
   if (!out.allFinite()) return absl::InternalError("the encoder produced non-finite values");
   return out;
@@ -182,6 +199,8 @@ absl::StatusOr<VertexMatrix> AutoencoderModel::Decode(int template_index, const 
     out = nn::ToEigen(impl_->network->Decode(nn::ToTensor(z), impl_->templates[template_index]));
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("decoder: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("decoder: ", e.what()));
   }
   if (!out.allFinite()) return absl::InternalError("the decoder produced non-finite values");
   return out;

@@ -1,5 +1,7 @@
 #include "core/service/training_jobs.h"
 
+#include <exception>
+
 #include <cmath>
 #include <filesystem>
 #include <random>
@@ -222,7 +224,13 @@ void TrainingJobs::Run(const std::shared_ptr<Job>& job) {
     s.state = OperationState::kRunning;
     s.stage = "load";
   });
-  const absl::Status status = RunStages(job);
+  // Nothing a job does may take the server down: LibTorch, Eigen and allocation failures become a failed job.
+  absl::Status status;
+  try {
+    status = RunStages(job);
+  } catch (const std::exception& e) {
+    status = absl::InternalError(absl::StrCat("training failed: ", e.what()));
+  }
   if (job->spec.remove_dataset_dir_when_done) {
     // A failure here costs only disk space; the job's result stands either way.
     (void)RemoveDirectoryRecursively(job->spec.dataset_dir);

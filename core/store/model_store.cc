@@ -659,14 +659,7 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> WriteModelDirectory(const std
   if (manifest.created_utc.empty()) manifest.created_utc = UtcTimestamp();
   std::string target = dir;
   while (target.size() > 1 && target.back() == '/') target.pop_back();
-  {
-    // Replace only a previous model directory (or an empty one): never a user's unrelated directory.
-    std::error_code ec;
-    if (fs::exists(target, ec) && !fs::is_empty(target, ec) && !fs::exists(JoinPath(target, kManifestFile), ec)) {
-      return absl::FailedPreconditionError(
-          absl::StrCat(target, " exists and is not a model directory (no manifest.json); refusing to replace it"));
-    }
-  }
+  MESHAE_RETURN_IF_ERROR(CheckReplaceableModelDirectory(target));
   MESHAE_ASSIGN_OR_RETURN(const std::string staging, MakeStagingDirectory(target));
   absl::StatusOr<std::shared_ptr<const StoredModel>> loaded = [&]() -> absl::StatusOr<std::shared_ptr<const StoredModel>> {
     MESHAE_RETURN_IF_ERROR(WriteVersionContents(staging, manifest, basis, write_files, options.max_file_bytes));
@@ -679,6 +672,25 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> WriteModelDirectory(const std
     return Annotate(loaded.status(), absl::StrCat("writing model directory ", target));
   }
   return loaded;
+}
+
+absl::Status CheckReplaceableModelDirectory(const std::string& dir) {
+  std::error_code ec;
+  const fs::file_status st = fs::symlink_status(dir, ec);
+  if (!fs::exists(st)) return absl::OkStatus();
+  if (!fs::is_directory(st)) {
+    return absl::FailedPreconditionError(absl::StrCat(dir, " exists and is not a directory; refusing to replace it"));
+  }
+  if (fs::is_empty(dir, ec)) return absl::OkStatus();
+  // Replace only a previous model directory: its manifest must say so (a saved basis or a user's directory that
+  // happens to hold a manifest.json is not one).
+  absl::StatusOr<std::string> text = ReadFileToString(JoinPath(dir, kManifestFile), int64_t{16} << 20);
+  const Json j = text.ok() ? Json::parse(*text, nullptr, /*allow_exceptions=*/false) : Json();
+  if (!text.ok() || !j.is_object() || j.value("format", Json()) != Json(kFormat)) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        dir, " exists and is not a model directory (no meshae-model manifest.json); refusing to replace it"));
+  }
+  return absl::OkStatus();
 }
 
 absl::StatusOr<std::shared_ptr<const StoredModel>> LoadModelDirectory(const std::string& dir,

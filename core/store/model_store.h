@@ -129,6 +129,9 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> WriteModelDirectory(const std
                                                                         const SavedBasis& basis,
                                                                         const ModelStore::FileWriter& write_files,
                                                                         const ModelStoreOptions& options = {});
+// OK when `dir` may be (re)written by WriteModelDirectory: it does not exist, is empty, or is a model directory
+// (its manifest.json has format "meshae-model"); FailedPrecondition naming it otherwise.
+absl::Status CheckReplaceableModelDirectory(const std::string& dir);
 // Verifies (ReadAndVerifyModelDirectory) and loads a model directory, wherever it is.
 absl::StatusOr<std::shared_ptr<const StoredModel>> LoadModelDirectory(const std::string& dir,
                                                                        const ModelStoreOptions& options = {});

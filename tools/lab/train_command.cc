@@ -52,16 +52,8 @@ std::string DefaultName(const std::string& out_dir) {
 int RunTrain(TrainOptions o) {
   Stopwatch total;
   if (absl::Status s = ApplyBasisFlags(o.basis); !s.ok()) return Fail(s);
-  {
-    // Refuse an unrelated output directory before hours of training, not after (WriteModelDirectory checks again).
-    std::error_code ec;
-    if (std::filesystem::exists(o.out_dir, ec) && !std::filesystem::is_empty(o.out_dir, ec) &&
-        !std::filesystem::exists(std::filesystem::path(o.out_dir) / "manifest.json", ec)) {
-      return Fail(absl::FailedPreconditionError("exists and is not a model directory (no manifest.json); refusing "
-                                                "to replace it"),
-                  o.out_dir);
-    }
-  }
+  // Refuse an unrelated output directory before hours of training, not after (WriteModelDirectory checks again).
+  if (absl::Status s = CheckReplaceableModelDirectory(o.out_dir); !s.ok()) return Fail(s);
   nn::ConfigureTorchThreads(o.torch_threads);
   nn::LogTorchRuntime();
   absl::StatusOr<Dataset> dataset = LoadDataset(o.dataset_path);

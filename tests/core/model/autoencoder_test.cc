@@ -301,6 +301,14 @@ TEST(AutoencoderConfigTest, JsonRoundTripAndChecks) {
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"pooling": "max"})").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"blocks": "4"})").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"seed": -1})").ok());
+  // Every field in range, the whole too large to hold.
+  AutoencoderConfig huge;
+  huge.width = 4096;
+  huge.blocks = 64;
+  const absl::Status too_big = CheckAutoencoderConfig(huge);
+  EXPECT_TRUE(absl::IsInvalidArgument(too_big));
+  EXPECT_NE(std::string(too_big.message()).find("parameters"), std::string::npos) << too_big;
+  EXPECT_TRUE(CheckAutoencoderConfig(AutoencoderConfig{}).ok());
 }
 
 }  // namespace
