@@ -11,7 +11,8 @@ namespace meshae {
 namespace {
 
 absl::StatusOr<PreparedShape> PrepareShapeUnannotated(const Dataset& dataset, int shape, const SavedBasis& basis,
-                                                      const BasisBuildOptions& build, OperatorCache& cache) {
+                                                      const BasisBuildOptions& build, OperatorCache& cache,
+                                                      const PrepareShapeOptions& options) {
   if (shape < 0 || shape >= static_cast<int>(dataset.shapes.size())) {
     return absl::OutOfRangeError(absl::StrCat("shape index ", shape, " outside the dataset"));
   }
@@ -25,16 +26,21 @@ absl::StatusOr<PreparedShape> PrepareShapeUnannotated(const Dataset& dataset, in
   TriMesh mesh = out.file_mesh;
   MESHAE_ASSIGN_OR_RETURN(out.normalization, NormalizeArea(mesh));
   MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const MeshOperators> ops,
-                          cache.GetOrCompute(mesh, TemplateOperatorOptions(build)));
+                          cache.GetOrCompute(mesh, options.operators ? *options.operators
+                                                                     : TemplateOperatorOptions(build)));
 
+  const bool ground_truth_maps = build.maps == PointMapSource::kGroundTruth;
   std::vector<int> shape_to_template, template_to_shape;
-  if (build.maps == PointMapSource::kGroundTruth) {
+  if (ground_truth_maps) {
     MESHAE_ASSIGN_OR_RETURN(shape_to_template, DenseGroundTruthMap(dataset, shape, template_shape, mesh, tmpl.mesh));
-    MESHAE_ASSIGN_OR_RETURN(template_to_shape, DenseGroundTruthMap(dataset, template_shape, shape, tmpl.mesh, mesh));
   } else {
     MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch to_template,
                             MatchAxiomatic(tmpl.mesh, tmpl.operators, mesh, *ops, build.match));
     shape_to_template = std::move(to_template.target_to_source);
+  }
+  if (ground_truth_maps || options.ground_truth_target) {
+    MESHAE_ASSIGN_OR_RETURN(template_to_shape, DenseGroundTruthMap(dataset, template_shape, shape, tmpl.mesh, mesh));
+  } else {
     MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch to_shape, MatchAxiomatic(mesh, *ops, tmpl.mesh, tmpl.operators, build.match));
     template_to_shape = std::move(to_shape.target_to_source);
   }
@@ -57,8 +63,9 @@ absl::StatusOr<PreparedShape> PrepareShapeUnannotated(const Dataset& dataset, in
 }  // namespace
 
 absl::StatusOr<PreparedShape> PrepareShape(const Dataset& dataset, int shape, const SavedBasis& basis,
-                                           const BasisBuildOptions& build, OperatorCache& cache) {
-  absl::StatusOr<PreparedShape> prepared = PrepareShapeUnannotated(dataset, shape, basis, build, cache);
+                                           const BasisBuildOptions& build, OperatorCache& cache,
+                                           const PrepareShapeOptions& options) {
+  absl::StatusOr<PreparedShape> prepared = PrepareShapeUnannotated(dataset, shape, basis, build, cache, options);
   if (!prepared.ok() && shape >= 0 && shape < static_cast<int>(dataset.shapes.size())) {
     return Annotate(prepared.status(), absl::StrCat("shape ", dataset.shapes[shape].name));
   }

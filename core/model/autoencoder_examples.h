@@ -7,6 +7,7 @@
 // encoder then sees at training exactly what it sees at serve time.
 #pragma once
 
+#include <optional>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -26,10 +27,21 @@ struct PreparedShape {
   TriMesh file_mesh;                  // as read
 };
 
-// `build` supplies the map source, matching options and mesh reading; operators use
-// TemplateOperatorOptions(build) (k_eig, gradients). Errors name the shape. Progress stage "examples".
+struct PrepareShapeOptions {
+  // Evaluation sets this: the target (example.target and file_target) then comes from the dataset's ground-truth
+  // correspondence whatever build.maps says, so a metric never scores against an estimated map. Training leaves
+  // it false: its target follows the maps it learns from (and a collection without ground truth can train).
+  bool ground_truth_target = false;
+  // The shape's operators; unset: TemplateOperatorOptions(build) (DiffusionNet's k_eig and gradients). The linear
+  // codec's evaluation asks for NetworkShapeOperatorOptions(build), which is all its encoder needs.
+  std::optional<MeshOperatorOptions> operators;
+};
+
+// `build` supplies the map source, matching options and mesh reading. Errors name the shape. Progress stage
+// "examples".
 absl::StatusOr<PreparedShape> PrepareShape(const Dataset& dataset, int shape, const SavedBasis& basis,
-                                           const BasisBuildOptions& build, OperatorCache& cache);
+                                           const BasisBuildOptions& build, OperatorCache& cache,
+                                           const PrepareShapeOptions& options = {});
 
 absl::StatusOr<std::vector<AutoencoderExample>> BuildAutoencoderExamples(
     const Dataset& dataset, const std::vector<int>& shapes, const SavedBasis& basis, const BasisBuildOptions& build,

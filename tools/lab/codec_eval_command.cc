@@ -22,9 +22,7 @@
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
 #include "core/data/dataset.h"
-#include "core/data/dataset_ground_truth.h"
-#include "core/fmap/axiomatic_matching.h"
-#include "core/mesh/normalization.h"
+#include "core/model/autoencoder_examples.h"
 #include "core/model/basis_builder.h"
 #include "core/model/linear_codec_model.h"
 #include "core/model/saved_basis.h"
@@ -62,50 +60,27 @@ absl::StatusOr<ShapeResult> EvaluateShape(const Dataset& dataset, int shape, con
                                           const BasisBuildOptions& build, BoxScaling scaling,
                                           OperatorCache& cache) {
   Stopwatch watch;
-  const DatasetShape& info = dataset.shapes[shape];
-  const SavedBasis& basis = models[0]->basis();
-  MESHAE_ASSIGN_OR_RETURN(const int t, basis.TemplateIndex(info.category));
-  const BasisTemplate& tmpl = basis.templates[t];
-  MESHAE_ASSIGN_OR_RETURN(const int template_shape, dataset.ShapeIndex(tmpl.shape_name));
+  PrepareShapeOptions scoring;
+  scoring.ground_truth_target = true;
+  scoring.operators = NetworkShapeOperatorOptions(build);  // the linear encoder needs no gradients, k1 eigenpairs
+  MESHAE_ASSIGN_OR_RETURN(const PreparedShape prepared,
+                          PrepareShape(dataset, shape, models[0]->basis(), build, cache, scoring));
+  const AutoencoderExample& e = prepared.example;
+  const BasisTemplate& tmpl = models[0]->basis().templates[e.template_index];
+  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd z, models[0]->Encode(*e.ops, e.Ytilde, e.xyz));
 
-  MESHAE_ASSIGN_OR_RETURN(const TriMesh file_mesh, LoadShapeMesh(dataset, shape));
-  TriMesh mesh = file_mesh;
-  MESHAE_ASSIGN_OR_RETURN(const SimilarityTransform normalization, NormalizeArea(mesh));
-  MESHAE_ASSIGN_OR_RETURN(const std::shared_ptr<const MeshOperators> ops,
-                          cache.GetOrCompute(mesh, NetworkShapeOperatorOptions(build)));
-
-  std::vector<int> shape_to_template;
-  if (build.maps == PointMapSource::kGroundTruth) {
-    MESHAE_ASSIGN_OR_RETURN(shape_to_template,
-                            DenseGroundTruthMap(dataset, shape, template_shape, mesh, tmpl.mesh));
-  } else {
-    MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch match,
-                            MatchAxiomatic(tmpl.mesh, tmpl.operators, mesh, *ops, build.match));
-    shape_to_template = std::move(match.target_to_source);
-  }
-  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd Ytilde_s, models[0]->ShapeBasis(t, *ops, shape_to_template));
-  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd z, models[0]->Encode(*ops, Ytilde_s, mesh.V));
-
-  // The truth on the template's vertices, in the shape's file coordinates.
-  MESHAE_ASSIGN_OR_RETURN(const std::vector<int> template_to_shape,
-                          DenseGroundTruthMap(dataset, template_shape, shape, tmpl.mesh, mesh));
-  VertexMatrix truth(static_cast<int64_t>(template_to_shape.size()), 3);
-  for (size_t v = 0; v < template_to_shape.size(); ++v) truth.row(v) = file_mesh.V.row(template_to_shape[v]);
-
-  ShapeResult result{info.name, info.category};
+  ShapeResult result{e.name, e.category};
   {
-    VertexMatrix truth_normalized(truth.rows(), 3);
-    for (size_t v = 0; v < template_to_shape.size(); ++v) truth_normalized.row(v) = mesh.V.row(template_to_shape[v]);
-    MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd z_best,
-                            models[0]->Encode(tmpl.operators, tmpl.Ytilde, truth_normalized));
-    MESHAE_ASSIGN_OR_RETURN(const VertexMatrix best, models[0]->Decode(t, z_best));
-    MESHAE_ASSIGN_OR_RETURN(result.oracle,
-                            BoxNormalizedSquaredError(normalization.Undo(best), truth, tmpl.metric_box, scaling));
+    // e.target is the truth in the normalised frame the template's code lives in.
+    MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd z_best, models[0]->Encode(tmpl.operators, tmpl.Ytilde, e.target));
+    MESHAE_ASSIGN_OR_RETURN(const VertexMatrix best, models[0]->Decode(e.template_index, z_best));
+    MESHAE_ASSIGN_OR_RETURN(result.oracle, BoxNormalizedSquaredError(prepared.normalization.Undo(best),
+                                                                     prepared.file_target, tmpl.metric_box, scaling));
   }
   for (int d = 0; d < 2; ++d) {
-    MESHAE_ASSIGN_OR_RETURN(const VertexMatrix decoded, models[d]->Decode(t, z));
-    MESHAE_ASSIGN_OR_RETURN(result.error[d],
-                            BoxNormalizedSquaredError(normalization.Undo(decoded), truth, tmpl.metric_box, scaling));
+    MESHAE_ASSIGN_OR_RETURN(const VertexMatrix decoded, models[d]->Decode(e.template_index, z));
+    MESHAE_ASSIGN_OR_RETURN(result.error[d], BoxNormalizedSquaredError(prepared.normalization.Undo(decoded),
+                                                                       prepared.file_target, tmpl.metric_box, scaling));
   }
   result.seconds = watch.Seconds();
   return result;

@@ -98,6 +98,8 @@ int RunEval(const EvalOptions& o) {
   }
 
   OperatorCache cache;
+  PrepareShapeOptions scoring;
+  scoring.ground_truth_target = true;  // the metric's truth, also with --maps axiomatic
   std::map<std::string, Mean> model_by_category, linear_by_category;
   Mean model_all, linear_all;
   nlohmann::json shapes = nlohmann::json::array();
@@ -105,7 +107,7 @@ int RunEval(const EvalOptions& o) {
   int done = 0;
   for (const int shape : (*split)->test) {
     if (o.limit > 0 && done >= o.limit) break;
-    absl::StatusOr<PreparedShape> prepared = PrepareShape(*dataset, shape, basis, build, cache);
+    absl::StatusOr<PreparedShape> prepared = PrepareShape(*dataset, shape, basis, build, cache, scoring);
     if (!prepared.ok()) return Fail(prepared.status(), o.dataset_path);
     const AutoencoderExample& e = prepared->example;
     const BasisTemplate& tmpl = basis.templates[e.template_index];

@@ -155,6 +155,38 @@ TEST_F(AutoencoderTest, CodeShapesFollowThePooling) {
   EXPECT_LT((g.row(0) - mean).norm(), 1e-4 * (1 + mean.norm()));
 }
 
+// With estimated (axiomatic) maps, training targets follow those maps but an evaluation still scores against the
+// ground truth: the same target as with ground-truth maps, to the bit.
+TEST_F(AutoencoderTest, EvaluationTargetsAreTheGroundTruthWhateverTheMaps) {
+  const int shape = Split().test.front();
+  BasisBuildOptions axiomatic = *build_;
+  axiomatic.maps = PointMapSource::kAxiomatic;
+  PrepareShapeOptions scoring;
+  scoring.ground_truth_target = true;
+  absl::StatusOr<PreparedShape> truth = PrepareShape(*dataset_, shape, **basis_, *build_, *cache_);
+  absl::StatusOr<PreparedShape> scored = PrepareShape(*dataset_, shape, **basis_, axiomatic, *cache_, scoring);
+  absl::StatusOr<PreparedShape> trained = PrepareShape(*dataset_, shape, **basis_, axiomatic, *cache_);
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  ASSERT_TRUE(scored.ok()) << scored.status();
+  ASSERT_TRUE(trained.ok()) << trained.status();
+  EXPECT_EQ(scored->file_target, truth->file_target);
+  EXPECT_EQ(scored->example.target, truth->example.target);
+  ASSERT_EQ(trained->example.target.rows(), truth->example.target.rows());
+  EXPECT_NE(trained->example.target, truth->example.target) << "the axiomatic map matched every vertex exactly";
+
+  // Operators on request: the linear codec's evaluation needs no gradients.
+  PrepareShapeOptions plain;
+  MeshOperatorOptions no_gradients;
+  no_gradients.k_eig = build_->k1;
+  no_gradients.compute_gradients = false;
+  plain.operators = no_gradients;
+  absl::StatusOr<PreparedShape> light = PrepareShape(*dataset_, shape, **basis_, *build_, *cache_, plain);
+  ASSERT_TRUE(light.ok()) << light.status();
+  EXPECT_EQ(light->example.ops->evecs.cols(), build_->k1);
+  EXPECT_EQ(light->example.ops->frames.basis_x.rows(), 0);
+  EXPECT_EQ(light->example.target, truth->example.target);
+}
+
 TEST_F(AutoencoderTest, TrainingLowersTheLossAndBeatsTheUntrainedNetwork) {
   std::shared_ptr<AutoencoderModel> untrained = Fresh();
   std::shared_ptr<AutoencoderModel> model = Fresh();
