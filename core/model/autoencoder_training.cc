@@ -104,8 +104,24 @@ absl::Status CheckOptions(const AutoencoderTrainingOptions& o) {
   }
   if (o.distance_loss_max_vertices < 2) return absl::InvalidArgumentError("distance loss needs at least 2 vertices");
   if (o.checkpoint_every < 1) return absl::InvalidArgumentError("checkpoint_every must be >= 1");
+  if (o.augment_rotation_axis < -1 || o.augment_rotation_axis > 2) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("augment_rotation_axis must be 0, 1, 2 (x, y, z) or -1 (off), got ", o.augment_rotation_axis));
+  }
   if (o.resume && o.checkpoint_dir.empty()) return absl::InvalidArgumentError("resume needs a checkpoint directory");
   return absl::OkStatus();
+}
+
+// The rotation by `angle` about coordinate axis `axis`, transposed, for row vectors: rotated = xyz.mm(result).
+torch::Tensor RowRotation(int axis, double angle, const torch::TensorOptions& options) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  const int a = (axis + 1) % 3, b = (axis + 2) % 3;  // the plane the rotation turns
+  torch::Tensor r = torch::eye(3, torch::TensorOptions().dtype(torch::kFloat64));
+  r[a][a] = c;
+  r[a][b] = s;
+  r[b][a] = -s;
+  r[b][b] = c;
+  return r.to(options);
 }
 
 absl::Status SaveCheckpoint(const std::string& dir, nn::MeshAutoencoder& network, torch::optim::Adam& optimizer,
@@ -212,9 +228,16 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
       double loss_value = 0;
       try {
         optimizer.zero_grad();
-        const torch::Tensor z = network->Encode(t.xyz, t.ops, t.pool);
+        torch::Tensor xyz = t.xyz, target = t.target;
+        if (options.augment_rotation_axis >= 0) {
+          const double angle = std::uniform_real_distribution<double>(0, 2 * M_PI)(generator);
+          const torch::Tensor r = RowRotation(options.augment_rotation_axis, angle, xyz.options());
+          xyz = torch::mm(xyz, r);  // both are centred (area-normalised frame): turned about the centre
+          target = torch::mm(target, r);
+        }
+        const torch::Tensor z = network->Encode(xyz, t.ops, t.pool);
         const torch::Tensor predicted = network->Decode(z, impl.templates[t.template_index]);
-        const torch::Tensor loss = Loss(predicted, t.target, options.distance_loss_weight,
+        const torch::Tensor loss = Loss(predicted, target, options.distance_loss_weight,
                                         options.distance_loss_max_vertices, &generator);
         loss.backward();
         optimizer.step();

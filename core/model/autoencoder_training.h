@@ -42,7 +42,11 @@ struct AutoencoderTrainingOptions {
   double lr_gamma = 0.7;
   double distance_loss_weight = 0;  // lambda
   int distance_loss_max_vertices = 20000;
-  uint64_t seed = 0;                // shuffles, dropout and distance-loss subsets
+  uint64_t seed = 0;                // shuffles, dropout, distance-loss subsets and augmentation angles
+  // Augmentation: each step turns the input and its target by one random angle about this coordinate axis
+  // (0 x, 1 y, 2 z) through the shape's centre; -1: off (the paper's setting). The encoder reads xyz, which is not
+  // rotation invariant, so a test shape turned away from every training pose is out of distribution without it.
+  int augment_rotation_axis = -1;
   // Checkpoints: every `checkpoint_every` epochs (and at the end) into `checkpoint_dir` (empty: none).
   std::string checkpoint_dir;
   int checkpoint_every = 10;

@@ -29,6 +29,7 @@ Json TrainingOptionsJson(const AutoencoderTrainingOptions& o) {
           {"distance_loss_weight", o.distance_loss_weight},
           {"distance_loss_max_vertices", o.distance_loss_max_vertices},
           {"seed", o.seed},
+          {"augment_rotation_axis", o.augment_rotation_axis},
           {"batch_size", 1}};
 }
 

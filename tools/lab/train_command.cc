@@ -40,6 +40,7 @@ struct TrainOptions {
   AutoencoderConfig network;
   AutoencoderTrainingOptions training;
   double distance_weight = -1;        // -1: 0 with ground-truth maps, 10 otherwise (DESIGN.md section 7)
+  std::string augment_rotation;       // "", x, y or z
   BasisFlags basis;
 };
 
@@ -83,6 +84,7 @@ int RunTrain(TrainOptions o) {
     spec.training.distance_loss_weight =
         o.distance_weight >= 0 ? o.distance_weight : (spec.build.maps == PointMapSource::kGroundTruth ? 0.0 : 10.0);
     spec.training.checkpoint_dir = o.checkpoint_dir.empty() ? o.out_dir + ".checkpoints" : o.checkpoint_dir;
+    if (!o.augment_rotation.empty()) spec.training.augment_rotation_axis = o.augment_rotation[0] - 'x';
   }
   OperatorCacheOptions cache_options;
   cache_options.disk_directory = o.operator_cache_dir.empty() ? o.out_dir + ".operators" : o.operator_cache_dir;
@@ -146,6 +148,10 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--lr-gamma", o->training.lr_gamma, "learning-rate decay factor (default 0.7)");
   cmd->add_option("--distance-weight", o->distance_weight,
                   "lambda of the pairwise-distance loss (default 0 with gt maps, 10 otherwise)");
+  cmd->add_option("--augment-rotation", o->augment_rotation,
+                  "turn every training input and its target by a random angle about this axis (x, y or z; "
+                  "default off, as in the paper)")
+      ->check(CLI::IsMember({"x", "y", "z"}));
   cmd->add_option("--checkpoint-every", o->training.checkpoint_every, "epochs between checkpoints (default 10)")
       ->check(CLI::Range(1, 1000000));
   cmd->add_option("--checkpoint-dir", o->checkpoint_dir, "checkpoint directory (default MODEL_DIR.checkpoints)");

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Geometry>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -199,6 +200,41 @@ TEST_F(AutoencoderTest, TrainingLowersTheLossAndBeatsTheUntrainedNetwork) {
   EXPECT_LT(after, 0.2 * before) << "before " << before << " after " << after;
   const double untrained_error = TestError(*untrained), trained_error = TestError(*model);
   EXPECT_LT(trained_error, 0.3 * untrained_error) << "untrained " << untrained_error << " trained " << trained_error;
+}
+
+// Rotation augmentation: a network trained on randomly turned copies reconstructs turned inputs (input and target
+// turned alike) far better than the same network trained on the collection as it is.
+TEST_F(AutoencoderTest, RotationAugmentationGeneralisesToTurnedInputs) {
+  auto turned = [](const std::vector<AutoencoderExample>& in, double angle) {
+    const Eigen::Matrix3d r = Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitY()).toRotationMatrix();
+    std::vector<AutoencoderExample> out = in;
+    for (AutoencoderExample& e : out) {
+      e.xyz = e.xyz * r.transpose();
+      e.target = e.target * r.transpose();
+    }
+    return out;
+  };
+  AutoencoderTrainingOptions augmented = FewEpochs(8);
+  augmented.augment_rotation_axis = 1;
+  std::shared_ptr<AutoencoderModel> plain_model = Fresh(), augmented_model = Fresh();
+  ASSERT_TRUE(TrainAutoencoder(*plain_model, *examples_, FewEpochs(8)).ok());
+  absl::StatusOr<TrainingReport> report = TrainAutoencoder(*augmented_model, *examples_, augmented);
+  ASSERT_TRUE(report.ok()) << report.status();
+  double plain_loss = 0, augmented_loss = 0;
+  for (const double angle : {M_PI / 2, M_PI}) {
+    for (const AutoencoderExample& e : turned(*examples_, angle)) {
+      plain_loss += AutoencoderLoss(*plain_model, e).value();
+      augmented_loss += AutoencoderLoss(*augmented_model, e).value();
+    }
+  }
+  RecordProperty("plain_loss", std::to_string(plain_loss));
+  RecordProperty("augmented_loss", std::to_string(augmented_loss));
+  EXPECT_LT(augmented_loss, 0.5 * plain_loss) << "plain " << plain_loss << " augmented " << augmented_loss;
+
+  AutoencoderTrainingOptions bad = FewEpochs(1);
+  bad.augment_rotation_axis = 3;
+  EXPECT_THAT(std::string(TrainAutoencoder(*Fresh(), *examples_, bad).status().message()),
+              HasSubstr("augment_rotation_axis"));
 }
 
 TEST_F(AutoencoderTest, WeightsReloadBitForBit) {
