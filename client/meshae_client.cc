@@ -537,6 +537,8 @@ class Client::Impl {
       if (a.distance_loss_weight.has_value()) o->set_distance_loss_weight(*a.distance_loss_weight);
       o->set_seed(a.seed);
       o->set_dropout(a.dropout);
+      o->set_dropout_probability(a.dropout_probability);
+      o->set_augment_rotation_axis(a.augment_rotation_axis);
       o->set_k_eig(a.k_eig);
     }
     MESHAE_RETURN_IF_ERROR(CheckSize(request, "Train"));

@@ -177,6 +177,20 @@ absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::
   MESHAE_ASSIGN_OR_RETURN(c.blocks, PositiveOrDefault(options.blocks(), dc.blocks, "blocks"));
   MESHAE_ASSIGN_OR_RETURN(c.k_eig, PositiveOrDefault(options.k_eig(), dc.k_eig, "k_eig"));
   c.dropout = options.dropout();
+  if (!std::isfinite(options.dropout_probability()) || options.dropout_probability() < 0 ||
+      options.dropout_probability() >= 1) {
+    return absl::InvalidArgumentError(absl::StrCat("autoencoder.dropout_probability = ", options.dropout_probability(),
+                                                   ": must be in [0, 1) (0: the default, ", dc.dropout_probability,
+                                                   ")"));
+  }
+  if (options.dropout_probability() > 0) c.dropout_probability = options.dropout_probability();
+  const std::string& axis = options.augment_rotation_axis();
+  if (axis == "x" || axis == "y" || axis == "z") {
+    t.augment_rotation_axis = axis[0] - 'x';
+  } else if (!axis.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("autoencoder.augment_rotation_axis '", axis, "': expected x, y, z or empty (off)"));
+  }
   c.seed = options.seed();
   MESHAE_ASSIGN_OR_RETURN(t.epochs, PositiveOrDefault(options.epochs(), dt.epochs, "epochs"));
   MESHAE_ASSIGN_OR_RETURN(t.learning_rate,

@@ -2,7 +2,8 @@
 //              [--split S] [--detail none|template] [--kind linear|autoencoder] [--wait]
 //              autoencoder: [--pooling spectral|global] [--epochs N] [--latent-features F] [--width C]
 //              [--blocks N] [--lr X] [--lr-step-epochs N] [--lr-gamma X] [--distance-loss-weight X] [--seed N]
-//              [--dropout] [--k-eig N]   (0 or absent: the server's defaults, DESIGN.md section 7)
+//              [--dropout] [--dropout-probability P] [--augment-rotation x|y|z] [--k-eig N]
+//              (0 or absent: the server's defaults, DESIGN.md section 7)
 // Prints the operation id at once. --wait follows the job (WatchOperation) with a progress bar on stderr and
 // exits non-zero when it fails or is cancelled. --dataset uploads a local dataset directory (client/meshae_client.h).
 #include <cstdio>
@@ -95,6 +96,13 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--seed", ae.seed, "autoencoder seed (weights, shuffles)");
   cmd->add_flag("--dropout", ae.dropout, "autoencoder dropout (default off)");
+  cmd->add_option("--dropout-probability", ae.dropout_probability,
+                  "probability of each dropout layer, in [0, 1) (0: the server's 0.5); turns --dropout on")
+      ->check(CLI::Range(0.0, 1.0))
+      ->each([args](const std::string&) { args->request.autoencoder.dropout = true; });
+  cmd->add_option("--augment-rotation", ae.augment_rotation_axis,
+                  "turn each training input by a random angle about this axis (x, y or z; default off)")
+      ->check(CLI::IsMember({"x", "y", "z"}));
   cmd->add_option("--k-eig", ae.k_eig, "eigenpairs DiffusionNet diffuses with (0: 128)")->check(CLI::NonNegativeNumber);
   cmd->add_flag("--wait", args->wait, "follow the job with a progress bar; exit non-zero unless it succeeds");
   cmd->add_option("--upload-deadline-seconds", args->upload_deadline_seconds, "deadline of the Train call itself")

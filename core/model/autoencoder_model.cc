@@ -21,6 +21,7 @@ nn::MeshAutoencoderOptions NetworkOptions(const AutoencoderConfig& c) {
   o.width = c.width;
   o.blocks = c.blocks;
   o.dropout = c.dropout;
+  o.dropout_probability = c.dropout_probability;
   return o;
 }
 
@@ -41,6 +42,9 @@ absl::Status CheckAutoencoderConfig(const AutoencoderConfig& c) {
   if (c.width < 1 || c.width > 4096) return absl::InvalidArgumentError(absl::StrCat("width must be in [1, 4096], got ", c.width));
   if (c.blocks < 1 || c.blocks > 64) return absl::InvalidArgumentError(absl::StrCat("blocks must be in [1, 64], got ", c.blocks));
   if (c.k_eig < 1 || c.k_eig > 4096) return absl::InvalidArgumentError(absl::StrCat("k_eig must be in [1, 4096], got ", c.k_eig));
+  if (!(c.dropout_probability >= 0 && c.dropout_probability < 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("dropout_probability must be in [0, 1), got ", c.dropout_probability));
+  }
   // Each field may be in range and the network still too large to hold (width 4096 x 64 blocks is ~15e9 weights):
   // cap the total, computed as DiffusionNet lays it out (7 C^2 + 4 C per block).
   const double C = c.width, F = c.latent_features;
@@ -57,7 +61,8 @@ absl::Status CheckAutoencoderConfig(const AutoencoderConfig& c) {
 
 std::string AutoencoderConfigJson(const AutoencoderConfig& c) {
   return Json{{"pooling", PoolingKindName(c.pooling)}, {"latent_features", c.latent_features}, {"width", c.width},
-              {"blocks", c.blocks}, {"dropout", c.dropout}, {"k_eig", c.k_eig}, {"seed", c.seed}}
+              {"blocks", c.blocks}, {"dropout", c.dropout},
+              {"dropout_probability", c.dropout_probability}, {"k_eig", c.k_eig}, {"seed", c.seed}}
       .dump();
 }
 
@@ -87,6 +92,10 @@ absl::StatusOr<AutoencoderConfig> ParseAutoencoderConfigJson(std::string_view te
     } else if (key == "dropout") {
       if (!value.is_boolean()) return absl::InvalidArgumentError("autoencoder config dropout must be a boolean");
       c.dropout = value.get<bool>();
+    } else if (key == "dropout_probability") {
+      // Absent in models written before the option existed: they used the default 0.5.
+      if (!value.is_number()) return absl::InvalidArgumentError("autoencoder config dropout_probability must be a number");
+      c.dropout_probability = value.get<double>();
     } else if (key == "seed") {
       if (!value.is_number_unsigned() && !(value.is_number_integer() && value.get<int64_t>() >= 0)) {
         return absl::InvalidArgumentError("autoencoder config seed must be a non-negative integer");

@@ -32,11 +32,13 @@ struct AutoencoderConfig {
   int width = 128;           // DiffusionNet C
   int blocks = 4;            // DiffusionNet N (each of encoder and decoder)
   bool dropout = false;      // off with ground-truth maps (DESIGN.md section 7)
+  double dropout_probability = 0.5;  // of each dropout layer when dropout is on; in [0, 1)
   int k_eig = 128;           // eigenpairs DiffusionNet's diffusion uses
   uint64_t seed = 0;         // weight initialisation
 };
 inline constexpr int64_t kMaxAutoencoderParameters = 100'000'000;  // 400 MB of float weights
-// InvalidArgument naming the field (sizes < 1, width over 4096, blocks over 64, k_eig < 1) or the total when the
+// InvalidArgument naming the field (sizes < 1, width over 4096, blocks over 64, k_eig < 1, dropout_probability
+// outside [0, 1)) or the total when the
 // network would exceed kMaxAutoencoderParameters.
 absl::Status CheckAutoencoderConfig(const AutoencoderConfig& config);
 // JSON object text for the store manifest's "config", and back (InvalidArgument for bad values of the network's

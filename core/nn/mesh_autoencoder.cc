@@ -9,6 +9,7 @@ MeshAutoencoderImpl::MeshAutoencoderImpl(const MeshAutoencoderOptions& options) 
   enc.width = options.width;
   enc.blocks = options.blocks;
   enc.dropout = options.dropout;
+  enc.dropout_probability = options.dropout_probability;
   DiffusionNetOptions dec = enc;
   dec.in_channels = options.latent_features + 3;
   dec.out_channels = 3;

@@ -20,6 +20,7 @@ struct MeshAutoencoderOptions {
   int width = 128;
   int blocks = 4;
   bool dropout = false;
+  double dropout_probability = 0.5;  // used when dropout is on
 };
 
 // What the decoder needs of one template, as tensors (built once per template).

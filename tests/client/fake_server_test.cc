@@ -311,6 +311,9 @@ TEST_F(FakeServerTest, TrainSendsAutoencoderOptionsOnlyWhenSet) {
   request.autoencoder.learning_rate = 0.01;
   request.autoencoder.seed = 3;
   request.autoencoder.k_eig = 32;
+  request.autoencoder.dropout = true;
+  request.autoencoder.dropout_probability = 0.2;
+  request.autoencoder.augment_rotation_axis = "y";
   ASSERT_TRUE(client_->Train(request).ok());
   const pb::AutoencoderOptions& sent = service_.last_train.autoencoder();
   ASSERT_TRUE(service_.last_train.has_autoencoder());
@@ -322,6 +325,9 @@ TEST_F(FakeServerTest, TrainSendsAutoencoderOptionsOnlyWhenSet) {
   EXPECT_EQ(sent.learning_rate(), 0.01);
   EXPECT_EQ(sent.seed(), 3u);
   EXPECT_EQ(sent.k_eig(), 32);
+  EXPECT_TRUE(sent.dropout());
+  EXPECT_EQ(sent.dropout_probability(), 0.2);
+  EXPECT_EQ(sent.augment_rotation_axis(), "y");
   EXPECT_FALSE(sent.has_distance_loss_weight());
 
   request.autoencoder.distance_loss_weight = 0.0;  // explicitly 0

@@ -97,7 +97,8 @@ def main():
         p = server.cli("train", "--name", "ae-global", "--server-dataset", "synth", "--kind", "autoencoder",
                        "--pooling", "global", "--k1", str(K1), "--k2", str(K2), "--epochs", "2",
                        "--latent-features", str(F), "--width", "16", "--blocks", "1", "--lr", "0.002",
-                       "--seed", "5", "--k-eig", "32", "--wait")
+                       "--seed", "5", "--k-eig", "32", "--dropout-probability", "0.25",
+                       "--augment-rotation", "y", "--wait")
         check("model ae-global version 1" in p.stdout, "meshae train --kind autoencoder --pooling global --wait")
         check("epoch " in p.stderr and "loss " in p.stderr,
               f"the CLI's progress shows epoch and loss ({p.stderr.strip().splitlines()[-1:]})")
@@ -107,6 +108,12 @@ def main():
         gtrain = json.loads(g.training_json)
         check(gtrain.get("options", {}).get("epochs") == 2 and abs(gtrain["options"]["learning_rate"] - 0.002) < 1e-12,
               "the CLI's --epochs and --lr reached the training")
+        gconfig = json.loads(g.config_json)
+        check(gconfig.get("dropout") is True and abs(gconfig.get("dropout_probability", 0) - 0.25) < 1e-12
+              and gtrain["options"].get("augment_rotation_axis") == 1,
+              "the CLI's --dropout-probability and --augment-rotation reached the training "
+              f"({gconfig.get('dropout')}, {gconfig.get('dropout_probability')}, "
+              f"{gtrain['options'].get('augment_rotation_axis')})")
         genc = s.Encode(pb.EncodeRequest(model=pb.ModelRef(name="ae-global"), mesh=pb.Mesh(draco=worm)), timeout=120)
         check(genc.code.rows == 1 and genc.code.cols == F, "a global-pooling code is 1 x F")
         table = server.cli("models").stdout

@@ -202,6 +202,8 @@ def main():
         expect("Train autoencoder with a negative distance_loss_weight", INV, ae(distance_loss_weight=-1.0))
         expect("Train autoencoder with pooling 'average'", INV, ae(pooling="average"))
         expect("Train autoencoder with a negative k_eig", INV, ae(k_eig=-1))
+        expect("Train autoencoder with dropout probability 1", INV, ae(dropout=True, dropout_probability=1.0))
+        expect("Train autoencoder with rotation axis 'w'", INV, ae(augment_rotation_axis="w"))
         expect("Train autoencoder with a linear decoder detail", INV,
                tr(name="x", server_dataset="synth", kind="autoencoder", detail="template"))
         expect("Train linear with autoencoder options", INV,

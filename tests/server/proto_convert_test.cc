@@ -163,6 +163,8 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   EXPECT_EQ(gt->config.blocks, 4);
   EXPECT_EQ(gt->config.k_eig, 128);
   EXPECT_FALSE(gt->config.dropout);
+  EXPECT_DOUBLE_EQ(gt->config.dropout_probability, 0.5);
+  EXPECT_EQ(gt->training.augment_rotation_axis, -1);
   EXPECT_EQ(gt->training.epochs, 150);
   EXPECT_DOUBLE_EQ(gt->training.learning_rate, 1e-3);
   EXPECT_EQ(gt->training.lr_step_epochs, 50);
@@ -185,6 +187,8 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   o.set_seed(9);
   o.set_dropout(true);
   o.set_k_eig(24);
+  o.set_dropout_probability(0.25);
+  o.set_augment_rotation_axis("z");
   auto set = AutoencoderSettingsFromProto(o, /*ground_truth_maps=*/false);
   ASSERT_TRUE(set.ok()) << set.status();
   EXPECT_EQ(set->config.pooling, PoolingKind::kGlobal);
@@ -193,6 +197,8 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   EXPECT_EQ(set->config.blocks, 1);
   EXPECT_EQ(set->config.k_eig, 24);
   EXPECT_TRUE(set->config.dropout);
+  EXPECT_DOUBLE_EQ(set->config.dropout_probability, 0.25);
+  EXPECT_EQ(set->training.augment_rotation_axis, 2);
   EXPECT_EQ(set->config.seed, 9u);
   EXPECT_EQ(set->training.epochs, 2);
   EXPECT_DOUBLE_EQ(set->training.learning_rate, 0.01);
@@ -223,6 +229,11 @@ TEST(ProtoConvertTest, AutoencoderSettingsRefusalsNameTheField) {
   refused([](auto& o) { o.set_distance_loss_weight(std::numeric_limits<double>::infinity()); },
           "autoencoder.distance_loss_weight");
   refused([](auto& o) { o.set_k_eig(-2); }, "autoencoder.k_eig");
+  refused([](auto& o) { o.set_dropout_probability(1); }, "autoencoder.dropout_probability");
+  refused([](auto& o) { o.set_dropout_probability(-0.1); }, "autoencoder.dropout_probability");
+  refused([](auto& o) { o.set_dropout_probability(std::nan("")); }, "autoencoder.dropout_probability");
+  refused([](auto& o) { o.set_augment_rotation_axis("w"); }, "autoencoder.augment_rotation_axis");
+  refused([](auto& o) { o.set_augment_rotation_axis("Y"); }, "autoencoder.augment_rotation_axis");
 }
 
 TEST(ProtoConvertTest, ModelInfoLatentShapeComesFromTheConfig) {

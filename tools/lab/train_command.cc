@@ -141,7 +141,11 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(1, 65536));
   cmd->add_option("--width", o->network.width, "DiffusionNet width C (default 128)")->check(CLI::Range(1, 4096));
   cmd->add_option("--blocks", o->network.blocks, "DiffusionNet blocks per network (default 4)")->check(CLI::Range(1, 64));
-  cmd->add_flag("--dropout", o->network.dropout, "dropout 0.5 in the blocks' MLPs (off by default with gt maps)");
+  cmd->add_flag("--dropout", o->network.dropout, "dropout in the blocks' MLPs (off by default with gt maps)");
+  cmd->add_option("--dropout-probability", o->network.dropout_probability,
+                  "probability of each dropout layer, in [0, 1); turns --dropout on (default 0.5)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->each([o](const std::string&) { o->network.dropout = true; });
   cmd->add_option("--seed", o->training.seed, "seed of weights, shuffles and dropout (default 0)");
   cmd->add_option("--lr", o->training.learning_rate, "Adam learning rate (default 1e-3)");
   cmd->add_option("--lr-step", o->training.lr_step_epochs, "epochs between learning-rate decays (default 50)");

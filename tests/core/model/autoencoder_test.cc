@@ -359,11 +359,22 @@ TEST(AutoencoderConfigTest, JsonRoundTripAndChecks) {
   c.pooling = PoolingKind::kGlobal;
   c.latent_features = 990;
   c.seed = 3;
+  c.dropout = true;
+  c.dropout_probability = 0.2;
   absl::StatusOr<AutoencoderConfig> back = ParseAutoencoderConfigJson(AutoencoderConfigJson(c));
   ASSERT_TRUE(back.ok()) << back.status();
   EXPECT_EQ(back->pooling, PoolingKind::kGlobal);
   EXPECT_EQ(back->latent_features, 990);
   EXPECT_EQ(back->seed, 3u);
+  EXPECT_TRUE(back->dropout);
+  EXPECT_DOUBLE_EQ(back->dropout_probability, 0.2);
+  // Models written before the probability was an option used 0.5.
+  absl::StatusOr<AutoencoderConfig> older = ParseAutoencoderConfigJson(R"({"dropout": true})");
+  ASSERT_TRUE(older.ok()) << older.status();
+  EXPECT_DOUBLE_EQ(older->dropout_probability, 0.5);
+  EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"dropout_probability": 1.0})").ok());
+  EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"dropout_probability": -0.5})").ok());
+  EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"dropout_probability": "0.5"})").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson("[]").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"width": 0})").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"pooling": "max"})").ok());

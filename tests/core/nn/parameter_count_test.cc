@@ -26,5 +26,24 @@ TEST(ParameterCountTest, FaustAutoencoder) {
   EXPECT_EQ(CountParameters(*model), 928665);
 }
 
+// The autoencoder's dropout probability reaches every dropout layer of both networks (2 per block).
+TEST(ParameterCountTest, AutoencoderDropoutLayersUseTheConfiguredProbability) {
+  MeshAutoencoderOptions options;
+  options.latent_features = 4;
+  options.width = 8;
+  options.blocks = 2;
+  options.dropout = true;
+  options.dropout_probability = 0.2;
+  MeshAutoencoder model(options);
+  int layers = 0;
+  for (const std::shared_ptr<torch::nn::Module>& m : model->modules(/*include_self=*/false)) {
+    if (const auto* dropout = m->as<torch::nn::DropoutImpl>()) {
+      EXPECT_DOUBLE_EQ(dropout->options.p(), 0.2);
+      ++layers;
+    }
+  }
+  EXPECT_EQ(layers, 2 * 2 * 2);
+}
+
 }  // namespace
 }  // namespace meshae::nn
