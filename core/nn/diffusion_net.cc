@@ -4,6 +4,8 @@
 
 #include <ATen/Parallel.h>
 
+#include "core/nn/fast_dropout.h"
+
 namespace meshae::nn {
 namespace {
 
@@ -123,10 +125,10 @@ DiffusionNetBlockImpl::DiffusionNetBlockImpl(int width, bool dropout, double dro
   mlp = torch::nn::Sequential();
   mlp->push_back(torch::nn::Linear(3 * width, width));
   mlp->push_back(torch::nn::ReLU());
-  if (dropout) mlp->push_back(torch::nn::Dropout(dropout_probability));
+  if (dropout) mlp->push_back(FastDropout(dropout_probability));
   mlp->push_back(torch::nn::Linear(width, width));
   mlp->push_back(torch::nn::ReLU());
-  if (dropout) mlp->push_back(torch::nn::Dropout(dropout_probability));
+  if (dropout) mlp->push_back(FastDropout(dropout_probability));
   mlp->push_back(torch::nn::Linear(width, width));
   mlp = register_module("mlp", mlp);
 }

@@ -5,7 +5,8 @@
 //     gx, gy = gradX x_d, gradY x_d                      spatial gradients in each vertex's tangent frame
 //     bre = Are gx - Aim gy, bim = Are gy + Aim gx       a learned complex-linear map (no bias)
 //     g = tanh(gx * bre + gy * bim)
-//     MLP: 3C -> C -> C -> C, ReLU between, dropout (p) before every linear but the first when enabled.
+//     MLP: 3C -> C -> C -> C, ReLU between, dropout (p) before every linear but the first when enabled
+//     (FastDropout: LibTorch's own CPU dropout costs as much as the rest of a training step).
 //   network: linear C_in -> C, N blocks, linear C -> C_out.
 // Inputs are one mesh at a time (#V by channels) with that mesh's OperatorTensors: meshes of a collection have
 // different vertex counts, so there is no batch dimension.

@@ -3,7 +3,8 @@
 // (/work/shared/reference/diffnet_ref.py) so that the two can be compared as ratios:
 //   operators   area normalisation + ComputeMeshOperators (k_eig 128, gradients) + ToOperatorTensors;
 //   forward     one forward pass under NoGradGuard (median of --reps, after one warm-up);
-//   train_step  forward, MSE against a fixed random target, backward, Adam step (median of --reps, after warm-up).
+//   train_step  forward, MSE against a fixed random target, backward, Adam step (median of --reps, after warm-up);
+//               --dropout P puts dropout in the blocks' MLPs (train step only: the forward is inference).
 #include <algorithm>
 #include <cstdio>
 #include <iostream>
@@ -37,6 +38,7 @@ struct BenchDiffusionNetOptions {
   int reps = 5;
   int k_eig = 128;
   bool json = false;
+  double dropout = 0;   // > 0: dropout with this probability in the train step (inference never drops)
   std::string profile;  // chrome trace of one extra forward + train step (LibTorch's legacy profiler)
 };
 
@@ -69,6 +71,8 @@ int RunBenchDiffusionNet(const BenchDiffusionNetOptions& options) {
   net_options.out_channels = options.out;
   net_options.width = options.width;
   net_options.blocks = options.blocks;
+  net_options.dropout = options.dropout > 0;
+  net_options.dropout_probability = options.dropout;
   nn::DiffusionNet net(net_options);
   torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(1e-3));
   const torch::Tensor xyz = nn::ToTensor(mesh->V);
@@ -79,12 +83,14 @@ int RunBenchDiffusionNet(const BenchDiffusionNetOptions& options) {
     {
       Stopwatch watch;
       torch::NoGradGuard no_grad;
+      net->eval();
       const torch::Tensor y = net->forward(xyz, *tensors);
       (void)y.data_ptr<float>();
       if (rep > 0) forward.push_back(watch.Seconds());
     }
     {
       Stopwatch watch;
+      net->train();
       adam.zero_grad();
       const torch::Tensor loss = torch::mse_loss(net->forward(xyz, *tensors), target);
       loss.backward();
@@ -97,8 +103,10 @@ int RunBenchDiffusionNet(const BenchDiffusionNetOptions& options) {
     torch::autograd::profiler::RecordProfile guard(options.profile);
     {
       torch::NoGradGuard no_grad;
+      net->eval();
       net->forward(xyz, *tensors);
     }
+    net->train();
     adam.zero_grad();
     torch::mse_loss(net->forward(xyz, *tensors), target).backward();
     adam.step();
@@ -108,6 +116,7 @@ int RunBenchDiffusionNet(const BenchDiffusionNetOptions& options) {
       {"vertices", mesh->num_vertices()},
       {"parameters", nn::CountParameters(*net)},
       {"threads", nn::TorchThreads()},
+      {"dropout", options.dropout},
       {"k_eig", ops->k()},
       {"runtime", nn::DescribeTorchRuntime()},
       {"seconds",
@@ -137,6 +146,8 @@ void RegisterBenchDiffusionNetCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--threads", options->threads, "LibTorch / BLAS threads (< 1: all cores)");
   cmd->add_option("--reps", options->reps, "timed repetitions (after one warm-up)")->check(CLI::Range(1, 1000));
   cmd->add_option("--k-eig", options->k_eig, "eigenpairs")->check(CLI::Range(1, 1024));
+  cmd->add_option("--dropout", options->dropout, "dropout probability of the train step (default 0: none)")
+      ->check(CLI::Range(0.0, 0.99));
   cmd->add_option("--profile", options->profile, "write a chrome trace of one forward + train step to this file");
   cmd->add_flag("--json", options->json, "print a JSON report");
   cmd->callback([options, &exit_code] { exit_code = RunBenchDiffusionNet(*options); });

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "core/nn/diffusion_net.h"
+#include "core/nn/fast_dropout.h"
 #include "core/nn/mesh_autoencoder.h"
 
 namespace meshae::nn {
@@ -37,8 +38,8 @@ TEST(ParameterCountTest, AutoencoderDropoutLayersUseTheConfiguredProbability) {
   MeshAutoencoder model(options);
   int layers = 0;
   for (const std::shared_ptr<torch::nn::Module>& m : model->modules(/*include_self=*/false)) {
-    if (const auto* dropout = m->as<torch::nn::DropoutImpl>()) {
-      EXPECT_DOUBLE_EQ(dropout->options.p(), 0.2);
+    if (const auto* dropout = m->as<FastDropoutImpl>()) {
+      EXPECT_DOUBLE_EQ(dropout->probability(), 0.2);
       ++layers;
     }
   }
