@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/string_view.h"
 #include "core/common/status_macros.h"
 #include "core/mesh/draco_codec.h"
 
@@ -167,7 +168,8 @@ absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::
     absl::StatusOr<PoolingKind> pooling = ParsePoolingKind(options.pooling());
     if (!pooling.ok()) {
       return absl::InvalidArgumentError(
-          absl::StrCat("autoencoder.pooling '", options.pooling(), "': expected spectral or global"));
+          absl::StrCat("autoencoder.pooling '", absl::string_view(options.pooling()).substr(0, 16),
+                       options.pooling().size() > 16 ? "...'" : "'", ": expected spectral or global"));
     }
     c.pooling = *pooling;
   }
@@ -189,7 +191,8 @@ absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::
     t.augment_rotation_axis = axis[0] - 'x';
   } else if (!axis.empty()) {
     return absl::InvalidArgumentError(
-        absl::StrCat("autoencoder.augment_rotation_axis '", axis, "': expected x, y, z or empty (off)"));
+        absl::StrCat("autoencoder.augment_rotation_axis '", absl::string_view(axis).substr(0, 16),
+                     axis.size() > 16 ? "...'" : "'", ": expected x, y, z or empty (off)"));
   }
   c.seed = options.seed();
   MESHAE_ASSIGN_OR_RETURN(t.epochs, PositiveOrDefault(options.epochs(), dt.epochs, "epochs"));

@@ -234,6 +234,12 @@ TEST(ProtoConvertTest, AutoencoderSettingsRefusalsNameTheField) {
   refused([](auto& o) { o.set_dropout_probability(std::nan("")); }, "autoencoder.dropout_probability");
   refused([](auto& o) { o.set_augment_rotation_axis("w"); }, "autoencoder.augment_rotation_axis");
   refused([](auto& o) { o.set_augment_rotation_axis("Y"); }, "autoencoder.augment_rotation_axis");
+  // A hostile value is not echoed whole.
+  pb::AutoencoderOptions huge;
+  huge.set_augment_rotation_axis(std::string(1 << 20, 'q'));
+  const absl::Status s = AutoencoderSettingsFromProto(huge, true).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_LT(s.message().size(), 200u) << s.message().size();
 }
 
 TEST(ProtoConvertTest, ModelInfoLatentShapeComesFromTheConfig) {
