@@ -8,7 +8,6 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
-#include "absl/strings/string_view.h"
 #include "core/common/status_macros.h"
 #include "core/mesh/draco_codec.h"
 
@@ -168,8 +167,7 @@ absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::
     absl::StatusOr<PoolingKind> pooling = ParsePoolingKind(options.pooling());
     if (!pooling.ok()) {
       return absl::InvalidArgumentError(
-          absl::StrCat("autoencoder.pooling '", absl::string_view(options.pooling()).substr(0, 16),
-                       options.pooling().size() > 16 ? "...'" : "'", ": expected spectral or global"));
+          absl::StrCat("autoencoder.pooling: ", pooling.status().message()));
     }
     c.pooling = *pooling;
   }
@@ -186,14 +184,9 @@ absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::
                                                    ")"));
   }
   if (options.dropout_probability() > 0) c.dropout_probability = options.dropout_probability();
-  const std::string& axis = options.augment_rotation_axis();
-  if (axis == "x" || axis == "y" || axis == "z") {
-    t.augment_rotation_axis = axis[0] - 'x';
-  } else if (!axis.empty()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("autoencoder.augment_rotation_axis '", absl::string_view(axis).substr(0, 16),
-                     axis.size() > 16 ? "...'" : "'", ": expected x, y, z or empty (off)"));
-  }
+  absl::StatusOr<int> axis = ParseRotationAxis(options.augment_rotation_axis());
+  if (!axis.ok()) return absl::InvalidArgumentError(absl::StrCat("autoencoder.augment_rotation_axis: ", axis.status().message()));
+  t.augment_rotation_axis = *axis;
   c.seed = options.seed();
   MESHAE_ASSIGN_OR_RETURN(t.epochs, PositiveOrDefault(options.epochs(), dt.epochs, "epochs"));
   MESHAE_ASSIGN_OR_RETURN(t.learning_rate,

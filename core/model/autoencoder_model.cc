@@ -32,7 +32,9 @@ const char* PoolingKindName(PoolingKind kind) { return kind == PoolingKind::kSpe
 absl::StatusOr<PoolingKind> ParsePoolingKind(std::string_view name) {
   if (name == "spectral") return PoolingKind::kSpectral;
   if (name == "global") return PoolingKind::kGlobal;
-  return absl::InvalidArgumentError(absl::StrCat("pooling \"", std::string(name), "\": expected spectral or global"));
+  // A client's string: quote its start only.
+  return absl::InvalidArgumentError(absl::StrCat("pooling '", std::string(name.substr(0, 16)), name.size() > 16 ? "...'" : "'",
+                                                 ": expected spectral or global"));
 }
 
 absl::Status CheckAutoencoderConfig(const AutoencoderConfig& c) {

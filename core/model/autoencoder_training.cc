@@ -286,4 +286,11 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
   return report;
 }
 
+absl::StatusOr<int> ParseRotationAxis(std::string_view name) {
+  if (name.empty()) return -1;
+  if (name == "x" || name == "y" || name == "z") return name[0] - 'x';
+  return absl::InvalidArgumentError(absl::StrCat("rotation axis '", std::string(name.substr(0, 16)), name.size() > 16 ? "...'" : "'",
+                                                 ": expected x, y, z or empty (off)"));
+}
+
 }  // namespace meshae

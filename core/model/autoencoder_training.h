@@ -11,6 +11,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -46,7 +47,7 @@ struct AutoencoderTrainingOptions {
   // Augmentation: each step turns the input and its target by one random angle about this coordinate axis
   // (0 x, 1 y, 2 z) through the shape's centre; -1: off (the paper's setting). The encoder reads xyz, which is not
   // rotation invariant, so a test shape turned away from every training pose is out of distribution without it.
-  int augment_rotation_axis = -1;
+  int augment_rotation_axis = -1;  // ParseRotationAxis turns "x" / "y" / "z" / "" into this
   // Checkpoints: every `checkpoint_every` epochs (and at the end) into `checkpoint_dir` (empty: none).
   std::string checkpoint_dir;
   int checkpoint_every = 10;
@@ -79,6 +80,10 @@ struct TrainingReport {
 // InvalidArgument for no examples, examples that do not fit the model (template index, Ytilde or target shape),
 // or bad options; errors of checkpoint I/O (naming the file); the callback's status when it stops training.
 // Leaves the model in inference mode with the trained weights.
+// "x", "y", "z" -> 0, 1, 2 and "" -> -1 (off), for AutoencoderTrainingOptions::augment_rotation_axis;
+// InvalidArgument for anything else (quoting at most its first 16 characters).
+absl::StatusOr<int> ParseRotationAxis(std::string_view name);
+
 absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
                                                 const std::vector<AutoencoderExample>& examples,
                                                 const AutoencoderTrainingOptions& options,

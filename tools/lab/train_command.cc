@@ -84,7 +84,9 @@ int RunTrain(TrainOptions o) {
     spec.training.distance_loss_weight =
         o.distance_weight >= 0 ? o.distance_weight : (spec.build.maps == PointMapSource::kGroundTruth ? 0.0 : 10.0);
     spec.training.checkpoint_dir = o.checkpoint_dir.empty() ? o.out_dir + ".checkpoints" : o.checkpoint_dir;
-    if (!o.augment_rotation.empty()) spec.training.augment_rotation_axis = o.augment_rotation[0] - 'x';
+    absl::StatusOr<int> axis = ParseRotationAxis(o.augment_rotation);
+    if (!axis.ok()) return Fail(axis.status());
+    spec.training.augment_rotation_axis = *axis;
   }
   OperatorCacheOptions cache_options;
   cache_options.disk_directory = o.operator_cache_dir.empty() ? o.out_dir + ".operators" : o.operator_cache_dir;

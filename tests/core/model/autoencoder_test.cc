@@ -354,6 +354,17 @@ TEST_F(AutoencoderTest, RefusesExamplesThatDoNotFitAndForeignWeights) {
   EXPECT_TRUE(absl::IsInvalidArgument(model->Encode(*e.ops, e.Ytilde, VertexMatrix::Zero(3, 3)).status()));
 }
 
+TEST(AutoencoderTrainingTest, RotationAxisNames) {
+  EXPECT_EQ(*ParseRotationAxis(""), -1);
+  EXPECT_EQ(*ParseRotationAxis("x"), 0);
+  EXPECT_EQ(*ParseRotationAxis("y"), 1);
+  EXPECT_EQ(*ParseRotationAxis("z"), 2);
+  EXPECT_TRUE(absl::IsInvalidArgument(ParseRotationAxis("Y").status()));
+  const absl::Status long_name = ParseRotationAxis(std::string(100000, 'w')).status();
+  EXPECT_TRUE(absl::IsInvalidArgument(long_name));
+  EXPECT_LT(long_name.message().size(), 100u);
+}
+
 TEST(AutoencoderConfigTest, JsonRoundTripAndChecks) {
   AutoencoderConfig c;
   c.pooling = PoolingKind::kGlobal;
