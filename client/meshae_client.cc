@@ -539,6 +539,8 @@ class Client::Impl {
       o->set_dropout(a.dropout);
       o->set_dropout_probability(a.dropout_probability);
       o->set_augment_rotation_axis(a.augment_rotation_axis);
+      o->set_augment_scale(a.augment_scale);
+      o->set_weight_average_decay(a.weight_average_decay);
       o->set_k_eig(a.k_eig);
     }
     MESHAE_RETURN_IF_ERROR(CheckSize(request, "Train"));

@@ -2,7 +2,8 @@
 //              [--split S] [--detail none|template] [--kind linear|autoencoder] [--wait]
 //              autoencoder: [--pooling spectral|global] [--epochs N] [--latent-features F] [--width C]
 //              [--blocks N] [--lr X] [--lr-step-epochs N] [--lr-gamma X] [--distance-loss-weight X] [--seed N]
-//              [--dropout] [--dropout-probability P] [--augment-rotation x|y|z] [--k-eig N]
+//              [--dropout] [--dropout-probability P] [--augment-rotation x|y|z] [--augment-scale S]
+//              [--weight-average D] [--k-eig N]
 //              (0 or absent: the server's defaults, DESIGN.md section 7)
 // Prints the operation id at once. --wait follows the job (WatchOperation) with a progress bar on stderr and
 // exits non-zero when it fails or is cancelled. --dataset uploads a local dataset directory (client/meshae_client.h).
@@ -103,6 +104,14 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
   cmd->add_option("--augment-rotation", ae.augment_rotation_axis,
                   "turn each training input by a random angle about this axis (x, y or z; default off)")
       ->check(CLI::IsMember({"x", "y", "z"}));
+  cmd->add_option("--augment-scale", ae.augment_scale,
+                  "autoencoder: stretch training inputs along x, y, z by random factors in [1/(1+S), 1+S] "
+                  "(default off)")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--weight-average", ae.weight_average_decay,
+                  "autoencoder: publish a moving average of the weights with this decay per step, e.g. 0.999 "
+                  "(default off)")
+      ->check(CLI::Range(0.0, 0.999999));
   cmd->add_option("--k-eig", ae.k_eig, "eigenpairs DiffusionNet diffuses with (0: 128)")->check(CLI::NonNegativeNumber);
   cmd->add_flag("--wait", args->wait, "follow the job with a progress bar; exit non-zero unless it succeeds");
   cmd->add_option("--upload-deadline-seconds", args->upload_deadline_seconds, "deadline of the Train call itself")

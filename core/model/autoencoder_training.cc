@@ -13,6 +13,7 @@
 #include "core/common/timer.h"
 #include "core/model/autoencoder_model_internal.h"
 #include "core/nn/torch_runtime.h"
+#include "core/nn/weight_average.h"
 
 namespace meshae {
 namespace {
@@ -108,6 +109,13 @@ absl::Status CheckOptions(const AutoencoderTrainingOptions& o) {
     return absl::InvalidArgumentError(
         absl::StrCat("augment_rotation_axis must be 0, 1, 2 (x, y, z) or -1 (off), got ", o.augment_rotation_axis));
   }
+  if (!(o.augment_scale >= 0 && o.augment_scale <= 1)) {
+    return absl::InvalidArgumentError(absl::StrCat("augment_scale must be in [0, 1], got ", o.augment_scale));
+  }
+  if (!(o.weight_average_decay >= 0 && o.weight_average_decay < 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("weight_average_decay must be in [0, 1), got ", o.weight_average_decay));
+  }
   if (o.resume && o.checkpoint_dir.empty()) return absl::InvalidArgumentError("resume needs a checkpoint directory");
   return absl::OkStatus();
 }
@@ -125,7 +133,7 @@ torch::Tensor RowRotation(int axis, double angle, const torch::TensorOptions& op
 }
 
 absl::Status SaveCheckpoint(const std::string& dir, nn::MeshAutoencoder& network, torch::optim::Adam& optimizer,
-                            int epoch) {
+                            const nn::WeightAverage* average, int epoch) {
   const std::string path = absl::StrCat(dir, "/", kCheckpointFile), temp = path + ".tmp";
   try {
     torch::serialize::OutputArchive archive;
@@ -134,6 +142,11 @@ absl::Status SaveCheckpoint(const std::string& dir, nn::MeshAutoencoder& network
     optimizer.save(opt_archive);
     archive.write("network", net_archive);
     archive.write("optimizer", opt_archive);
+    if (average != nullptr) {
+      torch::serialize::OutputArchive average_archive;
+      average->Save(average_archive);
+      archive.write("weight_average", average_archive);
+    }
     archive.write("epoch", torch::tensor(static_cast<int64_t>(epoch)));
     archive.save_to(temp);
   } catch (const c10::Error& e) {
@@ -146,8 +159,9 @@ absl::Status SaveCheckpoint(const std::string& dir, nn::MeshAutoencoder& network
 }
 
 // The epoch the checkpoint finished, or 0 when there is none.
+// An average missing from the checkpoint (one written without averaging) restarts from the loaded weights.
 absl::StatusOr<int> LoadCheckpoint(const std::string& dir, nn::MeshAutoencoder& network,
-                                   torch::optim::Adam& optimizer) {
+                                   torch::optim::Adam& optimizer, nn::WeightAverage* average) {
   const std::string path = absl::StrCat(dir, "/", kCheckpointFile);
   if (!std::filesystem::exists(path)) return 0;
   try {
@@ -157,6 +171,13 @@ absl::StatusOr<int> LoadCheckpoint(const std::string& dir, nn::MeshAutoencoder& 
     archive.read("optimizer", opt_archive);
     network->load(net_archive);
     optimizer.load(opt_archive);
+    if (average != nullptr) {
+      torch::serialize::InputArchive average_archive;
+      if (!archive.try_read("weight_average", average_archive) || !average->Load(average_archive)) {
+        spdlog::warn("checkpoint {} has no weight average: averaging restarts from its weights", path);
+        average->Reset();
+      }
+    }
     torch::Tensor epoch;
     archive.read("epoch", epoch);
     return static_cast<int>(epoch.item<int64_t>());
@@ -192,6 +213,10 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
 
   torch::optim::Adam optimizer(network->parameters(), torch::optim::AdamOptions(options.learning_rate)
                                                           .betas({options.beta1, options.beta2}));
+  std::unique_ptr<nn::WeightAverage> average;
+  if (options.weight_average_decay > 0) {
+    average = std::make_unique<nn::WeightAverage>(network->parameters(), options.weight_average_decay);
+  }
   TrainingReport report;
   int start_epoch = 1;
   if (!options.checkpoint_dir.empty()) {
@@ -199,7 +224,8 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
     std::filesystem::create_directories(options.checkpoint_dir, ec);
     if (ec) return absl::InternalError(absl::StrCat("cannot create ", options.checkpoint_dir, ": ", ec.message()));
     if (options.resume) {
-      MESHAE_ASSIGN_OR_RETURN(const int done, LoadCheckpoint(options.checkpoint_dir, network, optimizer));
+      MESHAE_ASSIGN_OR_RETURN(const int done,
+                              LoadCheckpoint(options.checkpoint_dir, network, optimizer, average.get()));
       report.resumed_from_epoch = done;
       start_epoch = done + 1;
       if (done > 0) spdlog::info("training: resumed after epoch {} from {}", done, options.checkpoint_dir);
@@ -235,12 +261,19 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
           xyz = torch::mm(xyz, r);  // both are centred (area-normalised frame): turned about the centre
           target = torch::mm(target, r);
         }
+        if (options.augment_scale > 0) {
+          const std::array<double, 3> f = RandomStretch(options.augment_scale, generator);
+          const torch::Tensor stretch = torch::tensor({f[0], f[1], f[2]}, xyz.options());
+          xyz = xyz * stretch;  // about the centre, as the rotation
+          target = target * stretch;
+        }
         const torch::Tensor z = network->Encode(xyz, t.ops, t.pool);
         const torch::Tensor predicted = network->Decode(z, impl.templates[t.template_index]);
         const torch::Tensor loss = Loss(predicted, target, options.distance_loss_weight,
                                         options.distance_loss_max_vertices, &generator);
         loss.backward();
         optimizer.step();
+        if (average) average->Update();
         loss_value = loss.item<double>();
       } catch (const c10::Error& e) {
         stopped = absl::InternalError(absl::StrCat("training step on ", examples[i].name, ": ",
@@ -276,14 +309,23 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
     report.epoch_losses.push_back(epoch_sum / std::max<int64_t>(1, epoch_steps));
     ++report.epochs_run;
     if (!options.checkpoint_dir.empty() && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
-      stopped = SaveCheckpoint(options.checkpoint_dir, network, optimizer, epoch);
+      stopped = SaveCheckpoint(options.checkpoint_dir, network, optimizer, average.get(), epoch);
     }
   }
   network->eval();
   MESHAE_RETURN_IF_ERROR(stopped);
+  if (average) average->CopyInto();  // the published weights are the average (the checkpoint keeps both)
   report.seconds = watch.Seconds();
   report.seconds_per_step = step > 0 ? report.seconds / step : 0;
   return report;
+}
+
+std::array<double, 3> RandomStretch(double s, std::mt19937_64& generator) {
+  const double log_max = std::log1p(s);
+  std::uniform_real_distribution<double> log_factor(-log_max, log_max);
+  std::array<double, 3> factors;
+  for (double& f : factors) f = s > 0 ? std::exp(log_factor(generator)) : 1.0;
+  return factors;
 }
 
 absl::StatusOr<int> ParseRotationAxis(std::string_view name) {

@@ -7,9 +7,11 @@
 // afresh every step). lambda 0 (the default with ground-truth maps) skips L2.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <random>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -48,6 +50,16 @@ struct AutoencoderTrainingOptions {
   // (0 x, 1 y, 2 z) through the shape's centre; -1: off (the paper's setting). The encoder reads xyz, which is not
   // rotation invariant, so a test shape turned away from every training pose is out of distribution without it.
   int augment_rotation_axis = -1;  // ParseRotationAxis turns "x" / "y" / "z" / "" into this
+  // Augmentation: each step stretches the input and its target along x, y and z by three independent factors
+  // drawn log-uniformly from [1 / (1 + s), 1 + s]; 0: off (the paper's setting). Bodies of new individuals differ
+  // from the training ones mostly in their proportions, which a stretch imitates; the operators stay those of the
+  // unstretched shape, so the network also sees slightly inconsistent geometry (more augmentation, not less).
+  double augment_scale = 0;
+  // Weight averaging: keep an exponential moving average of the weights, avg = d avg + (1 - d) w after every
+  // step, and leave the model with the average at the end; 0: off (the paper's setting). Batch-1 Adam wanders
+  // around a minimum by a step size's worth; the average sits nearer its centre. With d = 0.999 the average spans
+  // the last ~1000 steps. Checkpoints carry the average, so --resume continues it.
+  double weight_average_decay = 0;
   // Checkpoints: every `checkpoint_every` epochs (and at the end) into `checkpoint_dir` (empty: none).
   std::string checkpoint_dir;
   int checkpoint_every = 10;
@@ -83,6 +95,10 @@ struct TrainingReport {
 // "x", "y", "z" -> 0, 1, 2 and "" -> -1 (off), for AutoencoderTrainingOptions::augment_rotation_axis;
 // InvalidArgument for anything else (quoting at most its first 16 characters).
 absl::StatusOr<int> ParseRotationAxis(std::string_view name);
+
+// The stretch of one augmented step (AutoencoderTrainingOptions::augment_scale = s): three independent factors,
+// log-uniform in [1 / (1 + s), 1 + s] (so a stretch and its inverse are equally likely); s = 0 gives ones.
+std::array<double, 3> RandomStretch(double s, std::mt19937_64& generator);
 
 absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
                                                 const std::vector<AutoencoderExample>& examples,

@@ -30,6 +30,8 @@ Json TrainingOptionsJson(const AutoencoderTrainingOptions& o) {
           {"distance_loss_max_vertices", o.distance_loss_max_vertices},
           {"seed", o.seed},
           {"augment_rotation_axis", o.augment_rotation_axis},
+          {"augment_scale", o.augment_scale},
+          {"weight_average_decay", o.weight_average_decay},
           {"batch_size", 1}};
 }
 

@@ -314,6 +314,8 @@ TEST_F(FakeServerTest, TrainSendsAutoencoderOptionsOnlyWhenSet) {
   request.autoencoder.dropout = true;
   request.autoencoder.dropout_probability = 0.2;
   request.autoencoder.augment_rotation_axis = "y";
+  request.autoencoder.augment_scale = 0.1;
+  request.autoencoder.weight_average_decay = 0.99;
   ASSERT_TRUE(client_->Train(request).ok());
   const pb::AutoencoderOptions& sent = service_.last_train.autoencoder();
   ASSERT_TRUE(service_.last_train.has_autoencoder());
@@ -328,6 +330,8 @@ TEST_F(FakeServerTest, TrainSendsAutoencoderOptionsOnlyWhenSet) {
   EXPECT_TRUE(sent.dropout());
   EXPECT_EQ(sent.dropout_probability(), 0.2);
   EXPECT_EQ(sent.augment_rotation_axis(), "y");
+  EXPECT_EQ(sent.augment_scale(), 0.1);
+  EXPECT_EQ(sent.weight_average_decay(), 0.99);
   EXPECT_FALSE(sent.has_distance_loss_weight());
 
   request.autoencoder.distance_loss_weight = 0.0;  // explicitly 0

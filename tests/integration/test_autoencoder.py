@@ -98,7 +98,7 @@ def main():
                        "--pooling", "global", "--k1", str(K1), "--k2", str(K2), "--epochs", "2",
                        "--latent-features", str(F), "--width", "16", "--blocks", "1", "--lr", "0.002",
                        "--seed", "5", "--k-eig", "32", "--dropout-probability", "0.25",
-                       "--augment-rotation", "y", "--wait")
+                       "--augment-rotation", "y", "--augment-scale", "0.1", "--weight-average", "0.9", "--wait")
         check("model ae-global version 1" in p.stdout, "meshae train --kind autoencoder --pooling global --wait")
         check("epoch " in p.stderr and "loss " in p.stderr,
               f"the CLI's progress shows epoch and loss ({p.stderr.strip().splitlines()[-1:]})")
@@ -114,6 +114,9 @@ def main():
               "the CLI's --dropout-probability and --augment-rotation reached the training "
               f"({gconfig.get('dropout')}, {gconfig.get('dropout_probability')}, "
               f"{gtrain['options'].get('augment_rotation_axis')})")
+        check(abs(gtrain["options"].get("augment_scale", 0) - 0.1) < 1e-12
+              and abs(gtrain["options"].get("weight_average_decay", 0) - 0.9) < 1e-12,
+              f"the CLI's --augment-scale and --weight-average reached the training ({gtrain['options']})")
         genc = s.Encode(pb.EncodeRequest(model=pb.ModelRef(name="ae-global"), mesh=pb.Mesh(draco=worm)), timeout=120)
         check(genc.code.rows == 1 and genc.code.cols == F, "a global-pooling code is 1 x F")
         table = server.cli("models").stdout

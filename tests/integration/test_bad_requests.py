@@ -204,6 +204,9 @@ def main():
         expect("Train autoencoder with a negative k_eig", INV, ae(k_eig=-1))
         expect("Train autoencoder with dropout probability 1", INV, ae(dropout=True, dropout_probability=1.0))
         expect("Train autoencoder with rotation axis 'w'", INV, ae(augment_rotation_axis="w"))
+        expect("Train autoencoder with augment_scale 2", INV, ae(augment_scale=2.0))
+        expect("Train autoencoder with a NaN augment_scale", INV, ae(augment_scale=math.nan))
+        expect("Train autoencoder with weight_average_decay 1", INV, ae(weight_average_decay=1.0))
         expect("Train autoencoder with a linear decoder detail", INV,
                tr(name="x", server_dataset="synth", kind="autoencoder", detail="template"))
         expect("Train linear with autoencoder options", INV,

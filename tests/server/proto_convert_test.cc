@@ -165,6 +165,8 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   EXPECT_FALSE(gt->config.dropout);
   EXPECT_DOUBLE_EQ(gt->config.dropout_probability, 0.5);
   EXPECT_EQ(gt->training.augment_rotation_axis, -1);
+  EXPECT_EQ(gt->training.augment_scale, 0);
+  EXPECT_EQ(gt->training.weight_average_decay, 0);
   EXPECT_EQ(gt->training.epochs, 150);
   EXPECT_DOUBLE_EQ(gt->training.learning_rate, 1e-3);
   EXPECT_EQ(gt->training.lr_step_epochs, 50);
@@ -189,6 +191,8 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   o.set_k_eig(24);
   o.set_dropout_probability(0.25);
   o.set_augment_rotation_axis("z");
+  o.set_augment_scale(0.15);
+  o.set_weight_average_decay(0.999);
   auto set = AutoencoderSettingsFromProto(o, /*ground_truth_maps=*/false);
   ASSERT_TRUE(set.ok()) << set.status();
   EXPECT_EQ(set->config.pooling, PoolingKind::kGlobal);
@@ -199,6 +203,8 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   EXPECT_TRUE(set->config.dropout);
   EXPECT_DOUBLE_EQ(set->config.dropout_probability, 0.25);
   EXPECT_EQ(set->training.augment_rotation_axis, 2);
+  EXPECT_DOUBLE_EQ(set->training.augment_scale, 0.15);
+  EXPECT_DOUBLE_EQ(set->training.weight_average_decay, 0.999);
   EXPECT_EQ(set->config.seed, 9u);
   EXPECT_EQ(set->training.epochs, 2);
   EXPECT_DOUBLE_EQ(set->training.learning_rate, 0.01);
@@ -234,6 +240,13 @@ TEST(ProtoConvertTest, AutoencoderSettingsRefusalsNameTheField) {
   refused([](auto& o) { o.set_dropout_probability(std::nan("")); }, "autoencoder.dropout_probability");
   refused([](auto& o) { o.set_augment_rotation_axis("w"); }, "autoencoder.augment_rotation_axis");
   refused([](auto& o) { o.set_augment_rotation_axis("Y"); }, "autoencoder.augment_rotation_axis");
+  refused([](auto& o) { o.set_augment_scale(-0.1); }, "autoencoder.augment_scale");
+  refused([](auto& o) { o.set_augment_scale(2); }, "autoencoder.augment_scale");
+  refused([](auto& o) { o.set_augment_scale(std::nan("")); }, "autoencoder.augment_scale");
+  refused([](auto& o) { o.set_weight_average_decay(1); }, "autoencoder.weight_average_decay");
+  refused([](auto& o) { o.set_weight_average_decay(-0.5); }, "autoencoder.weight_average_decay");
+  refused([](auto& o) { o.set_weight_average_decay(std::numeric_limits<double>::infinity()); },
+          "autoencoder.weight_average_decay");
   // A hostile value is not echoed whole.
   pb::AutoencoderOptions huge;
   huge.set_augment_rotation_axis(std::string(1 << 20, 'q'));

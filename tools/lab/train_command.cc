@@ -158,6 +158,14 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
                   "turn every training input and its target by a random angle about this axis (x, y or z; "
                   "default off, as in the paper)")
       ->check(CLI::IsMember({"x", "y", "z"}));
+  cmd->add_option("--augment-scale", o->training.augment_scale,
+                  "stretch every training input and its target along x, y, z by random factors in "
+                  "[1/(1+S), 1+S] (default 0: off, as in the paper)")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--weight-average", o->training.weight_average_decay,
+                  "publish an exponential moving average of the weights with this decay per step, e.g. 0.999 "
+                  "(default 0: off, the last weights)")
+      ->check(CLI::Range(0.0, 0.999999));
   cmd->add_option("--checkpoint-every", o->training.checkpoint_every, "epochs between checkpoints (default 10)")
       ->check(CLI::Range(1, 1000000));
   cmd->add_option("--checkpoint-dir", o->checkpoint_dir, "checkpoint directory (default MODEL_DIR.checkpoints)");

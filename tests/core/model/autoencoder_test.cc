@@ -6,6 +6,8 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -235,6 +237,96 @@ TEST_F(AutoencoderTest, RotationAugmentationGeneralisesToTurnedInputs) {
   bad.augment_rotation_axis = 3;
   EXPECT_THAT(std::string(TrainAutoencoder(*Fresh(), *examples_, bad).status().message()),
               HasSubstr("augment_rotation_axis"));
+}
+
+// Stretch augmentation reaches the training steps (other losses than the plain run, still falling) and is refused
+// outside [0, 1]. (Whether it helps is a question for full trainings: docs/results.md.)
+TEST_F(AutoencoderTest, ScaleAugmentationChangesTheStepsAndIsChecked) {
+  AutoencoderTrainingOptions augmented = FewEpochs(6);
+  augmented.augment_scale = 0.3;
+  absl::StatusOr<TrainingReport> plain = TrainAutoencoder(*Fresh(), *examples_, FewEpochs(6));
+  absl::StatusOr<TrainingReport> report = TrainAutoencoder(*Fresh(), *examples_, augmented);
+  ASSERT_TRUE(plain.ok() && report.ok()) << report.status();
+  EXPECT_NE(report->epoch_losses, plain->epoch_losses);
+  EXPECT_LT(report->epoch_losses.back(), 0.5 * report->epoch_losses.front());
+  absl::StatusOr<TrainingReport> again = TrainAutoencoder(*Fresh(), *examples_, augmented);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(again->epoch_losses, report->epoch_losses);  // seeded: the same stretches
+
+  for (const double bad_scale : {-0.1, 1.5, std::nan("")}) {
+    AutoencoderTrainingOptions bad = FewEpochs(1);
+    bad.augment_scale = bad_scale;
+    EXPECT_THAT(std::string(TrainAutoencoder(*Fresh(), *examples_, bad).status().message()),
+                HasSubstr("augment_scale"));
+  }
+}
+
+TEST(AutoencoderTrainingTest, RandomStretchIsLogUniformWithinTheRange) {
+  std::mt19937_64 generator(3);
+  const double s = 0.2, lo = 1 / 1.2, hi = 1.2;
+  double min_factor = 10, max_factor = 0, log_sum = 0, below_one = 0;
+  const int draws = 20000;
+  for (int i = 0; i < draws; ++i) {
+    for (const double f : RandomStretch(s, generator)) {
+      ASSERT_GE(f, lo);
+      ASSERT_LE(f, hi);
+      min_factor = std::min(min_factor, f);
+      max_factor = std::max(max_factor, f);
+      log_sum += std::log(f);
+      below_one += f < 1;
+    }
+  }
+  EXPECT_LT(min_factor, lo * 1.001);
+  EXPECT_GT(max_factor, hi / 1.001);
+  EXPECT_NEAR(log_sum / (3 * draws), 0, 0.003);  // a stretch and its inverse equally likely
+  EXPECT_NEAR(below_one / (3 * draws), 0.5, 0.01);
+  const std::array<double, 3> a = RandomStretch(s, generator);
+  EXPECT_FALSE(a[0] == a[1] && a[1] == a[2]);  // independent axes
+  for (const double f : RandomStretch(0, generator)) EXPECT_EQ(f, 1.0);
+}
+
+// Weight averaging leaves the optimisation itself alone (the same losses step for step), publishes weights that
+// differ from the last iterate yet reconstruct about as well, and survives a resume: the checkpoint carries the
+// average, and resuming a finished run without averaging gives back the last iterate.
+TEST_F(AutoencoderTest, WeightAveragingPublishesTheAverageAndResumes) {
+  testing::ScratchDir dir("autoencoder_average");
+  std::shared_ptr<AutoencoderModel> raw = Fresh(), averaged = Fresh();
+  const double untrained_loss = MeanLoss(*raw);
+  absl::StatusOr<TrainingReport> raw_report = TrainAutoencoder(*raw, *examples_, FewEpochs(4));
+  AutoencoderTrainingOptions with_average = FewEpochs(4);
+  with_average.weight_average_decay = 0.9;
+  with_average.checkpoint_dir = dir.path();
+  with_average.checkpoint_every = 2;
+  absl::StatusOr<TrainingReport> averaged_report = TrainAutoencoder(*averaged, *examples_, with_average);
+  ASSERT_TRUE(raw_report.ok() && averaged_report.ok()) << averaged_report.status();
+  for (size_t i = 0; i < raw_report->epoch_losses.size(); ++i) {
+    EXPECT_NEAR(averaged_report->epoch_losses[i], raw_report->epoch_losses[i], 1e-4 * raw_report->epoch_losses[i]);
+  }
+  EXPECT_NE(averaged->SerializeWeights(), raw->SerializeWeights());
+  const double raw_loss = MeanLoss(*raw), averaged_loss = MeanLoss(*averaged);
+  EXPECT_LT(averaged_loss, 0.2 * untrained_loss) << "untrained " << untrained_loss << " averaged " << averaged_loss;
+  EXPECT_LT(averaged_loss, 2 * raw_loss) << "raw " << raw_loss << " averaged " << averaged_loss;
+
+  // The finished checkpoint, resumed with nothing left to run: with averaging it publishes the average again,
+  // without it the last iterate (the raw run's weights).
+  AutoencoderTrainingOptions finished = with_average;
+  finished.resume = true;
+  std::shared_ptr<AutoencoderModel> reloaded_average = Fresh(), reloaded_raw = Fresh();
+  ASSERT_TRUE(TrainAutoencoder(*reloaded_average, *examples_, finished).ok());
+  finished.weight_average_decay = 0;
+  ASSERT_TRUE(TrainAutoencoder(*reloaded_raw, *examples_, finished).ok());
+  const AutoencoderExample& e = examples_->front();
+  const auto code = [&](const AutoencoderModel& m) { return m.Encode(*e.ops, e.Ytilde, e.xyz).value(); };
+  EXPECT_TRUE(code(*reloaded_average).isApprox(code(*averaged), 1e-5));
+  EXPECT_TRUE(code(*reloaded_raw).isApprox(code(*raw), 1e-3));
+  EXPECT_FALSE(code(*reloaded_raw).isApprox(code(*averaged), 1e-3));
+
+  for (const double bad_decay : {-0.5, 1.0, std::nan("")}) {
+    AutoencoderTrainingOptions bad = FewEpochs(1);
+    bad.weight_average_decay = bad_decay;
+    EXPECT_THAT(std::string(TrainAutoencoder(*Fresh(), *examples_, bad).status().message()),
+                HasSubstr("weight_average_decay"));
+  }
 }
 
 TEST_F(AutoencoderTest, WeightsReloadBitForBit) {
