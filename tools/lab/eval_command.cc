@@ -1,6 +1,8 @@
-// meshae-lab eval --model MODEL_DIR --dataset DIR --split NAME [--maps gt|axiomatic] [--dump DIR] [--json]:
-// the paper's reconstruction metric (DESIGN.md section 2) of a trained model (any kind) on a split's test shapes,
-// side by side with the linear codec built on the model's own basis (the same k1, k2 and templates).
+// meshae-lab eval --model MODEL_DIR --dataset DIR --split NAME [--shapes test|train] [--maps gt|axiomatic]
+// [--dump DIR] [--json]: the paper's reconstruction metric (DESIGN.md section 2) of a trained model (any kind) on a
+// split's test shapes, side by side with the linear codec built on the model's own basis (the same k1, k2 and
+// templates). `--shapes train` scores the split's training shapes instead, in the same metric: the difference
+// to the test figure is the generalisation gap, the training figure itself what the fit leaves.
 //
 // Each test shape is prepared exactly as for training (core/model/autoencoder_examples.h: area normalisation,
 // operators, its map to the category's template, Ytilde_s = C_ts Ytilde_t), encoded, decoded onto the template
@@ -13,8 +15,11 @@
 #include <iostream>
 #include <map>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
 
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
@@ -35,7 +40,8 @@ namespace {
 struct EvalOptions {
   std::string model_dir, dataset_path, split, maps, dump_dir;
   int torch_threads = 1;  // measured: 2 threads oversubscribe 2 cores (docs/benchmarks.md)
-  int limit = 0;  // evaluate the first N test shapes only (0: all)
+  std::string shapes = "test";  // which of the split's shapes: test | train
+  int limit = 0;  // evaluate the first N shapes only (0: all)
   bool json = false;
   AxiomaticMatchOptions match = RecommendedAxiomaticMatchOptions();
 };
@@ -105,7 +111,8 @@ int RunEval(const EvalOptions& o) {
   nlohmann::json shapes = nlohmann::json::array();
   double encode_seconds = 0, decode_seconds = 0;
   int done = 0;
-  for (const int shape : (*split)->test) {
+  const std::vector<int>& scored = o.shapes == "train" ? (*split)->train : (*split)->test;
+  for (const int shape : scored) {
     if (o.limit > 0 && done >= o.limit) break;
     absl::StatusOr<PreparedShape> prepared = PrepareShape(*dataset, shape, basis, build, cache, scoring);
     if (!prepared.ok()) return Fail(prepared.status(), o.dataset_path);
@@ -143,10 +150,10 @@ int RunEval(const EvalOptions& o) {
       }
     }
     ++done;
-    std::fprintf(stderr, "[eval %d/%zu] %s %.4f (linear %.4f)\n", done, (*split)->test.size(), e.name.c_str(),
+    std::fprintf(stderr, "[eval %d/%zu] %s %.4f (linear %.4f)\n", done, scored.size(), e.name.c_str(),
                  model_error->sum, linear_error->sum);
   }
-  if (done == 0) return Fail(absl::InvalidArgumentError("the split has no test shapes"), split_name);
+  if (done == 0) return Fail(absl::InvalidArgumentError(absl::StrCat("the split has no ", o.shapes, " shapes")), split_name);
 
   nlohmann::json by_category = nlohmann::json::object();
   for (const auto& [category, mean] : model_by_category) {
@@ -157,6 +164,7 @@ int RunEval(const EvalOptions& o) {
                         {"config", nlohmann::json::parse((*stored)->manifest.config_json)},
                         {"dataset", o.dataset_path},
                         {"split", split_name},
+                        {"scored", o.shapes},
                         {"maps", PointMapSourceName(build.maps)},
                         {"metric", "squared error on [-1,1] category-box-normalised meshes (uniform scale)"},
                         {"mse_sum_per_shape", model_all.Json()["mse_sum_per_shape"]},
@@ -172,9 +180,9 @@ int RunEval(const EvalOptions& o) {
   if (o.json) {
     std::cout << out.dump(2) << "\n";
   } else {
-    std::printf("%s (%s) on %s/%s, %d test shapes: mse_sum_per_shape %.4f, per vertex %.3g; linear codec %.4f\n",
+    std::printf("%s (%s) on %s/%s, %d %s shapes: mse_sum_per_shape %.4f, per vertex %.3g; linear codec %.4f\n",
                 o.model_dir.c_str(), (*stored)->manifest.kind.c_str(), o.dataset_path.c_str(), split_name.c_str(),
-                done, model_all.sum / done, model_all.per_vertex / done, linear_all.sum / done);
+                done, o.shapes.c_str(), model_all.sum / done, model_all.per_vertex / done, linear_all.sum / done);
     for (const auto& [category, mean] : model_by_category) {
       std::printf("  %-12s %.4f (linear %.4f)\n", category.c_str(), mean.sum / mean.shapes,
                   linear_by_category[category].sum / mean.shapes);
@@ -191,10 +199,12 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--model", o->model_dir, "model directory (meshae-lab train --out, or a store version)")->required();
   cmd->add_option("--dataset", o->dataset_path, "dataset directory")->required();
   cmd->add_option("--split", o->split, "split whose test shapes are scored (default: the model's training split)");
+  cmd->add_option("--shapes", o->shapes, "score the split's test shapes (default) or its training shapes")
+      ->check(CLI::IsMember({"test", "train"}));
   cmd->add_option("--maps", o->maps, "test shapes' maps to the template: gt (default) or axiomatic")
       ->check(CLI::IsMember({"gt", "axiomatic"}));
   cmd->add_option("--dump", o->dump_dir, "write input, reconstruction and truth meshes per shape here");
-  cmd->add_option("--limit", o->limit, "score only the first N test shapes")->check(CLI::Range(0, 1000000));
+  cmd->add_option("--limit", o->limit, "score only the first N shapes")->check(CLI::Range(0, 1000000));
   cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default 1; 0: all cores)")
       ->check(CLI::Range(0, 256));
   cmd->add_flag("--json", o->json, "print a JSON report");

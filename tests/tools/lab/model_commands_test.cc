@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <set>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -106,6 +107,21 @@ TEST_F(ModelCommandsTest, EvalReportsTheModelAndTheLinearCodec) {
   EXPECT_NEAR(j["mse_sum_per_shape"].get<double>(), sum / 3, 1e-9 * sum);
   EXPECT_GT(j["linear"]["mse_sum_per_shape"].get<double>(), 0);
   EXPECT_EQ(j["by_category"].size(), 3u);
+  EXPECT_EQ(j["scored"], "test");
+
+  // The training shapes in the same metric: the other six shapes, fitted better than the unseen ones.
+  const RunResult train_run = Run("eval --model " + Sub("ae") + " --dataset " + Data() + " --shapes train --json");
+  ASSERT_EQ(train_run.exit_code, 0) << train_run.errors;
+  const Json t = Parse(train_run);
+  EXPECT_EQ(t["scored"], "train");
+  EXPECT_EQ(t["shapes"], 6);
+  std::set<std::string> test_names, train_names;
+  for (const Json& s : j["per_shape"]) test_names.insert(s["name"].get<std::string>());
+  for (const Json& s : t["per_shape"]) train_names.insert(s["name"].get<std::string>());
+  EXPECT_EQ(train_names.size(), 6u);
+  for (const std::string& name : train_names) EXPECT_EQ(test_names.count(name), 0u) << name;
+  EXPECT_GT(t["mse_sum_per_shape"].get<double>(), 0);
+  EXPECT_NE(Run("eval --model " + Sub("ae") + " --dataset " + Data() + " --shapes all").exit_code, 0);
 
   // The dump feeds the renderer: input, reconstruction and truth of each test shape.
   const std::string name = j["per_shape"][0]["name"];
