@@ -89,9 +89,6 @@ struct TrainingReport {
   double seconds_per_step = 0;
 };
 
-// InvalidArgument for no examples, examples that do not fit the model (template index, Ytilde or target shape),
-// or bad options; errors of checkpoint I/O (naming the file); the callback's status when it stops training.
-// Leaves the model in inference mode with the trained weights.
 // "x", "y", "z" -> 0, 1, 2 and "" -> -1 (off), for AutoencoderTrainingOptions::augment_rotation_axis;
 // InvalidArgument for anything else (quoting at most its first 16 characters).
 absl::StatusOr<int> ParseRotationAxis(std::string_view name);
@@ -100,6 +97,9 @@ absl::StatusOr<int> ParseRotationAxis(std::string_view name);
 // log-uniform in [1 / (1 + s), 1 + s] (so a stretch and its inverse are equally likely); s = 0 gives ones.
 std::array<double, 3> RandomStretch(double s, std::mt19937_64& generator);
 
+// InvalidArgument for no examples, examples that do not fit the model (template index, Ytilde or target shape),
+// or bad options; errors of checkpoint I/O (naming the file); the callback's status when it stops training.
+// Leaves the model in inference mode with the trained weights (their average with weight_average_decay > 0).
 absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
                                                 const std::vector<AutoencoderExample>& examples,
                                                 const AutoencoderTrainingOptions& options,

@@ -1,7 +1,8 @@
 // An exponential moving average of a module's parameters (Polyak averaging), for training with noisy steps.
 //
 // Why: batch-1 Adam at a constant learning rate keeps moving around a minimum by about one step; the average of
-// the recent weights sits nearer its centre and usually generalises better than the last iterate. After every
+// the recent weights sits nearer its centre (how much that buys depends on the learning rate: at FAUST_r's final
+// 5e-5 little, 1.63 -> 1.62 in the paper's metric; docs/results.md). After every
 // optimiser step Update() sets avg = decay avg + (1 - decay) w; CopyInto() writes the average into the
 // parameters (at the end of training). The average starts at the parameters it was built from.
 #pragma once
