@@ -187,16 +187,7 @@ absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::
   absl::StatusOr<int> axis = ParseRotationAxis(options.augment_rotation_axis());
   if (!axis.ok()) return absl::InvalidArgumentError(absl::StrCat("autoencoder.augment_rotation_axis: ", axis.status().message()));
   t.augment_rotation_axis = *axis;
-  if (!std::isfinite(options.augment_scale()) || options.augment_scale() < 0 || options.augment_scale() > 1) {
-    return absl::InvalidArgumentError(absl::StrCat("autoencoder.augment_scale = ", options.augment_scale(),
-                                                   ": must be in [0, 1] (0: off)"));
-  }
   t.augment_scale = options.augment_scale();
-  if (!std::isfinite(options.weight_average_decay()) || options.weight_average_decay() < 0 ||
-      options.weight_average_decay() >= 1) {
-    return absl::InvalidArgumentError(absl::StrCat("autoencoder.weight_average_decay = ",
-                                                   options.weight_average_decay(), ": must be in [0, 1) (0: off)"));
-  }
   t.weight_average_decay = options.weight_average_decay();
   c.seed = options.seed();
   MESHAE_ASSIGN_OR_RETURN(t.epochs, PositiveOrDefault(options.epochs(), dt.epochs, "epochs"));
@@ -216,6 +207,10 @@ absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::
     t.distance_loss_weight = ground_truth_maps ? 0.0 : 10.0;
   }
   t.seed = options.seed();
+  // The ranges the trainer itself checks (augment_scale, weight_average_decay, ...): refused now, not in the job.
+  if (absl::Status s = CheckAutoencoderTrainingOptions(t); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("autoencoder.", s.message()));
+  }
   return out;
 }
 

@@ -95,7 +95,9 @@ double LearningRate(const AutoencoderTrainingOptions& o, int epoch) {
   return o.learning_rate * std::pow(o.lr_gamma, (epoch - 1) / o.lr_step_epochs);
 }
 
-absl::Status CheckOptions(const AutoencoderTrainingOptions& o) {
+}  // namespace
+
+absl::Status CheckAutoencoderTrainingOptions(const AutoencoderTrainingOptions& o) {
   if (o.epochs < 0) return absl::InvalidArgumentError(absl::StrCat("epochs must be >= 0, got ", o.epochs));
   if (!(o.learning_rate > 0) || !std::isfinite(o.learning_rate)) return absl::InvalidArgumentError("learning rate must be > 0");
   if (!(o.beta1 >= 0 && o.beta1 < 1 && o.beta2 >= 0 && o.beta2 < 1)) return absl::InvalidArgumentError("Adam betas must be in [0, 1)");
@@ -119,6 +121,8 @@ absl::Status CheckOptions(const AutoencoderTrainingOptions& o) {
   if (o.resume && o.checkpoint_dir.empty()) return absl::InvalidArgumentError("resume needs a checkpoint directory");
   return absl::OkStatus();
 }
+
+namespace {
 
 // The rotation by `angle` about coordinate axis `axis`, transposed, for row vectors: rotated = xyz.mm(result).
 torch::Tensor RowRotation(int axis, double angle, const torch::TensorOptions& options) {
@@ -204,7 +208,7 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
                                                 const std::vector<AutoencoderExample>& examples,
                                                 const AutoencoderTrainingOptions& options,
                                                 const TrainingProgressCallback& progress) {
-  MESHAE_RETURN_IF_ERROR(CheckOptions(options));
+  MESHAE_RETURN_IF_ERROR(CheckAutoencoderTrainingOptions(options));
   if (examples.empty()) return absl::InvalidArgumentError("no training examples");
   if (options.threads > 0) nn::ConfigureTorchThreads(options.threads);
   MESHAE_ASSIGN_OR_RETURN(const std::vector<ExampleTensors> data, ToTensors(model, examples));

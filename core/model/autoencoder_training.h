@@ -89,6 +89,10 @@ struct TrainingReport {
   double seconds_per_step = 0;
 };
 
+// InvalidArgument naming the first option out of range (the checks TrainAutoencoder starts with; the server runs
+// them on a Train request before it queues the job).
+absl::Status CheckAutoencoderTrainingOptions(const AutoencoderTrainingOptions& options);
+
 // "x", "y", "z" -> 0, 1, 2 and "" -> -1 (off), for AutoencoderTrainingOptions::augment_rotation_axis;
 // InvalidArgument for anything else (quoting at most its first 16 characters).
 absl::StatusOr<int> ParseRotationAxis(std::string_view name);

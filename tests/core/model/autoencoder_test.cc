@@ -99,6 +99,10 @@ class AutoencoderTest : public ::testing::Test {
     EXPECT_TRUE(model.ok()) << model.status();
     return *model;
   }
+  // The message a fresh model's training fails with under `options` (empty when it trains).
+  static std::string TrainingError(const AutoencoderTrainingOptions& options) {
+    return std::string(TrainAutoencoder(*Fresh(), *examples_, options).status().message());
+  }
   static double MeanLoss(const AutoencoderModel& model) {
     double sum = 0;
     for (const AutoencoderExample& e : *examples_) sum += AutoencoderLoss(model, e).value();
@@ -235,8 +239,7 @@ TEST_F(AutoencoderTest, RotationAugmentationGeneralisesToTurnedInputs) {
 
   AutoencoderTrainingOptions bad = FewEpochs(1);
   bad.augment_rotation_axis = 3;
-  EXPECT_THAT(std::string(TrainAutoencoder(*Fresh(), *examples_, bad).status().message()),
-              HasSubstr("augment_rotation_axis"));
+  EXPECT_THAT(TrainingError(bad), HasSubstr("augment_rotation_axis"));
 }
 
 // Stretch augmentation reaches the training steps (other losses than the plain run, still falling) and is refused
@@ -256,8 +259,7 @@ TEST_F(AutoencoderTest, ScaleAugmentationChangesTheStepsAndIsChecked) {
   for (const double bad_scale : {-0.1, 1.5, std::nan("")}) {
     AutoencoderTrainingOptions bad = FewEpochs(1);
     bad.augment_scale = bad_scale;
-    EXPECT_THAT(std::string(TrainAutoencoder(*Fresh(), *examples_, bad).status().message()),
-                HasSubstr("augment_scale"));
+    EXPECT_THAT(TrainingError(bad), HasSubstr("augment_scale"));
   }
 }
 
@@ -324,8 +326,7 @@ TEST_F(AutoencoderTest, WeightAveragingPublishesTheAverageAndResumes) {
   for (const double bad_decay : {-0.5, 1.0, std::nan("")}) {
     AutoencoderTrainingOptions bad = FewEpochs(1);
     bad.weight_average_decay = bad_decay;
-    EXPECT_THAT(std::string(TrainAutoencoder(*Fresh(), *examples_, bad).status().message()),
-                HasSubstr("weight_average_decay"));
+    EXPECT_THAT(TrainingError(bad), HasSubstr("weight_average_decay"));
   }
 }
 

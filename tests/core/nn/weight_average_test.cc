@@ -2,11 +2,27 @@
 // trip (including refusing an archive of another shape).
 #include "core/nn/weight_average.h"
 
+#include <sstream>
+#include <string>
+
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
 namespace meshae::nn {
 namespace {
+
+std::string Bytes(torch::serialize::OutputArchive& archive) {
+  std::ostringstream out;
+  archive.save_to(out);
+  return out.str();
+}
+
+torch::serialize::InputArchive Read(const std::string& bytes) {
+  std::istringstream in(bytes);
+  torch::serialize::InputArchive archive;
+  archive.load_from(in);
+  return archive;
+}
 
 TEST(WeightAverageTest, FollowsTheRecurrenceAndCopiesIntoTheParameters) {
   torch::Tensor w = torch::full({2, 3}, 1.0).requires_grad_(true);
@@ -46,32 +62,23 @@ TEST(WeightAverageTest, ArchiveRoundTripAndShapeMismatch) {
   saved.Update();
   torch::serialize::OutputArchive out;
   saved.Save(out);
-  std::ostringstream bytes;
-  out.save_to(bytes);
+  const std::string bytes = Bytes(out);
 
   torch::Tensor other = torch::zeros({4, 2});
   WeightAverage loaded({other}, 0.9);
-  std::istringstream in_bytes(bytes.str());
-  torch::serialize::InputArchive in;
-  in.load_from(in_bytes);
+  torch::serialize::InputArchive in = Read(bytes);
   ASSERT_TRUE(loaded.Load(in));
   EXPECT_TRUE(torch::equal(loaded.average()[0], saved.average()[0]));
 
   torch::Tensor wrong = torch::zeros({3, 2});
   WeightAverage mismatched({wrong}, 0.9);
-  std::istringstream again(bytes.str());
-  torch::serialize::InputArchive in2;
-  in2.load_from(again);
-  EXPECT_FALSE(mismatched.Load(in2));
+  torch::serialize::InputArchive again = Read(bytes);
+  EXPECT_FALSE(mismatched.Load(again));
   EXPECT_TRUE(torch::equal(mismatched.average()[0], torch::zeros({3, 2})));  // unchanged
 
   torch::serialize::OutputArchive empty;
-  std::ostringstream empty_bytes;
-  empty.save_to(empty_bytes);
-  std::istringstream empty_in(empty_bytes.str());
-  torch::serialize::InputArchive in3;
-  in3.load_from(empty_in);
-  EXPECT_FALSE(loaded.Load(in3));
+  torch::serialize::InputArchive nothing = Read(Bytes(empty));
+  EXPECT_FALSE(loaded.Load(nothing));
 }
 
 }  // namespace
