@@ -4,7 +4,7 @@
 // the recent weights sits nearer its centre (how much that buys depends on the learning rate: at FAUST_r's final
 // 5e-5 little, 1.63 -> 1.62 in the paper's metric; after the paper's schedule, ending at 3.4e-4, 1.71 -> 1.63).
 // While the weights still move fast it hurts: averaging weights that drift shrinks the output (GALLOP at epoch 34,
-// lr 4.9e-4: 1.5 % too small on every shape, 2.76 vs 2.22 on camel; docs/results.md). After every
+// lr 7e-4: 1.5 % too small on every shape, 2.76 vs 2.22 on camel; docs/results.md). After every
 // optimiser step Update() sets avg = decay avg + (1 - decay) w; CopyInto() writes the average into the
 // parameters (at the end of training). The average starts at the parameters it was built from.
 #pragma once
