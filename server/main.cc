@@ -31,6 +31,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/common/blas_runtime.h"
+#include "core/nn/matmul_precision.h"
 #include "core/nn/torch_runtime.h"
 #include "core/service/latent_service.h"
 #include "core/service/training_jobs.h"
@@ -138,6 +139,14 @@ int Run(const ServerConfig& config) {
           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / std::max(1, config.workers));
   meshae::nn::ConfigureTorchThreads(torch_threads);
   meshae::nn::LogTorchRuntime();
+  // Before any model loads: the templates' operators get their bfloat16 copies under bfloat16.
+  absl::StatusOr<meshae::nn::MatmulPrecision> precision = meshae::nn::ParseMatmulPrecision(config.matmul_precision);
+  if (!precision.ok()) {
+    spdlog::error("--matmul-precision: {}", precision.status().ToString());
+    return 1;
+  }
+  meshae::nn::SetDefaultMatmulPrecision(*precision);
+  spdlog::info("matmul precision of inference: {}", config.matmul_precision);
 
   meshae::OperatorCacheOptions cache_options;
   cache_options.max_memory_bytes = static_cast<size_t>(config.cache_bytes);
@@ -281,6 +290,10 @@ int main(int argc, char** argv) {
   app.add_option("--torch-threads", config.torch_threads,
                  "LibTorch and BLAS threads (default: max(1, hardware threads / workers))")
       ->check(CLI::Range(1, 1024));
+  app.add_option("--matmul-precision", config.matmul_precision,
+                 "precision of the networks' products for inference: float32 (default) or bfloat16 (faster on CPUs "
+                 "with AMX / AVX-512 BF16; a Train request chooses its own)")
+      ->check(CLI::IsMember({"float32", "bfloat16"}));
   app.add_option("--log-level", config.log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
   CLI11_PARSE(app, argc, argv);

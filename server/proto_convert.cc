@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/common/status_macros.h"
 #include "core/mesh/draco_codec.h"
+#include "core/nn/matmul_precision.h"
 
 namespace meshae::server {
 
@@ -189,6 +190,13 @@ absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::
   t.augment_rotation_axis = *axis;
   t.augment_scale = options.augment_scale();
   t.weight_average_decay = options.weight_average_decay();
+  if (!options.matmul_precision().empty()) {
+    absl::StatusOr<nn::MatmulPrecision> precision = nn::ParseMatmulPrecision(options.matmul_precision());
+    if (!precision.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("autoencoder.matmul_precision: ", precision.status().message()));
+    }
+    t.matmul_precision = *precision;
+  }
   c.seed = options.seed();
   MESHAE_ASSIGN_OR_RETURN(t.epochs, PositiveOrDefault(options.epochs(), dt.epochs, "epochs"));
   MESHAE_ASSIGN_OR_RETURN(t.learning_rate,

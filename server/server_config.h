@@ -26,6 +26,7 @@ struct ServerConfig {
   std::string log_level = "info";
   int max_watchers = 64;
   int torch_threads = 0;              // LibTorch + BLAS threads; 0: max(1, hardware concurrency / workers)
+  std::string matmul_precision = "float32";  // inference default of the networks' products (core/nn)
 };
 
 }  // namespace meshae::server

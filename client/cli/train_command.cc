@@ -112,6 +112,10 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
                   "autoencoder: publish a moving average of the weights with this decay per step, e.g. 0.999 "
                   "(default off)")
       ->check(CLI::Range(0.0, 0.999999));
+  cmd->add_option("--matmul-precision", ae.matmul_precision,
+                  "autoencoder: precision of the network's products while training, float32 (default) or bfloat16 "
+                  "(faster on CPUs with AMX / AVX-512 BF16)")
+      ->check(CLI::IsMember({"float32", "bfloat16"}));
   cmd->add_option("--k-eig", ae.k_eig, "eigenpairs DiffusionNet diffuses with (0: 128)")->check(CLI::NonNegativeNumber);
   cmd->add_flag("--wait", args->wait, "follow the job with a progress bar; exit non-zero unless it succeeds");
   cmd->add_option("--upload-deadline-seconds", args->upload_deadline_seconds, "deadline of the Train call itself")

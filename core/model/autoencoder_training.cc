@@ -211,8 +211,12 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
   MESHAE_RETURN_IF_ERROR(CheckAutoencoderTrainingOptions(options));
   if (examples.empty()) return absl::InvalidArgumentError("no training examples");
   if (options.threads > 0) nn::ConfigureTorchThreads(options.threads);
+  const nn::ScopedMatmulPrecision precision(options.matmul_precision);  // this thread, this run
   MESHAE_ASSIGN_OR_RETURN(const std::vector<ExampleTensors> data, ToTensors(model, examples));
   AutoencoderModel::Impl& impl = model.impl();
+  if (options.matmul_precision == nn::MatmulPrecision::kBFloat16) {
+    for (nn::TemplateTensors& t : impl.templates) nn::AddBFloat16Copies(t.ops);
+  }
   nn::MeshAutoencoder& network = impl.network;
 
   torch::optim::Adam optimizer(network->parameters(), torch::optim::AdamOptions(options.learning_rate)

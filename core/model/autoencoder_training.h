@@ -22,6 +22,7 @@
 #include "absl/status/statusor.h"
 #include "core/mesh/tri_mesh.h"
 #include "core/model/autoencoder_model.h"
+#include "core/nn/matmul_precision.h"
 #include "core/spectral/mesh_operators.h"
 
 namespace meshae {
@@ -65,6 +66,9 @@ struct AutoencoderTrainingOptions {
   int checkpoint_every = 10;
   bool resume = false;  // continue from the checkpoint in checkpoint_dir when there is one
   int threads = 0;      // LibTorch intra-op threads (0: leave as configured)
+  // Precision of the networks' block products for this run (core/nn/matmul_precision.h); the weights, optimiser
+  // and checkpoints stay float32 either way, so a run may resume in the other precision.
+  nn::MatmulPrecision matmul_precision = nn::MatmulPrecision::kFloat32;
 };
 
 struct TrainingProgress {

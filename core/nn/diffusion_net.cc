@@ -5,6 +5,7 @@
 #include <ATen/Parallel.h>
 
 #include "core/nn/fast_dropout.h"
+#include "core/nn/matmul_precision.h"
 
 namespace meshae::nn {
 namespace {
@@ -72,6 +73,13 @@ class PairedDotFunction : public torch::autograd::Function<PairedDotFunction> {
   }
 };
 
+constexpr auto kBF16 = torch::kBFloat16;
+
+// A bfloat16 copy of an operator: the one OperatorTensors holds when it was converted under bfloat16, else a cast.
+torch::Tensor InBFloat16(const torch::Tensor& low_precision_copy, const torch::Tensor& full) {
+  return low_precision_copy.defined() ? low_precision_copy : full.to(kBF16);
+}
+
 torch::Tensor PairedDot(const torch::Tensor& gxy, const torch::Tensor& b) {
   if (gxy.is_cpu() && gxy.scalar_type() == torch::kFloat32 && b.scalar_type() == torch::kFloat32) {
     return PairedDotFunction::apply(gxy, b);
@@ -86,7 +94,7 @@ LearnedTimeDiffusionImpl::LearnedTimeDiffusionImpl(int channels) {
   time = register_parameter("time", torch::zeros({channels}));
 }
 
-torch::Tensor LearnedTimeDiffusionImpl::forward(const torch::Tensor& x, const OperatorTensors& ops) {
+torch::Tensor LearnedTimeDiffusionImpl::Decay(const OperatorTensors& ops) {
   // Training clamps the parameter itself (as the reference does): a functional clamp would give t = 0 (its
   // initial value) a zero gradient forever. Inference must not write to shared parameters (several threads may
   // run the same model), so it clamps a copy.
@@ -97,14 +105,28 @@ torch::Tensor LearnedTimeDiffusionImpl::forward(const torch::Tensor& x, const Op
   } else {
     t = time.clamp_min(kMinDiffusionTime);
   }
-  const torch::Tensor spectral = torch::mm(ops.evecs_t_mass, x);                        // k by C
-  const torch::Tensor decay = torch::exp(-ops.evals.unsqueeze(1) * t.unsqueeze(0));  // k by C
-  return torch::mm(ops.evecs, spectral * decay);                                      // #V by C
+  return torch::exp(-ops.evals.unsqueeze(1) * t.unsqueeze(0));  // k by C
+}
+
+torch::Tensor LearnedTimeDiffusionImpl::forward(const torch::Tensor& x, const OperatorTensors& ops) {
+  const torch::Tensor spectral = torch::mm(ops.evecs_t_mass, x);  // k by C
+  return torch::mm(ops.evecs, spectral * Decay(ops));             // #V by C
+}
+
+torch::Tensor LearnedTimeDiffusionImpl::ForwardBFloat16(const torch::Tensor& x_bf16, const OperatorTensors& ops) {
+  const torch::Tensor spectral =
+      torch::mm(InBFloat16(ops.evecs_t_mass_bf16, ops.evecs_t_mass), x_bf16).to(torch::kFloat32);  // k by C
+  return torch::mm(InBFloat16(ops.evecs_bf16, ops.evecs), (spectral * Decay(ops)).to(kBF16));    // #V by C
 }
 
 SpatialGradientFeaturesImpl::SpatialGradientFeaturesImpl(int channels) {
   a_real = register_module("a_real", torch::nn::Linear(torch::nn::LinearOptions(channels, channels).bias(false)));
   a_imag = register_module("a_imag", torch::nn::Linear(torch::nn::LinearOptions(channels, channels).bias(false)));
+}
+
+torch::Tensor SpatialGradientFeaturesImpl::ComplexLinearWeight() const {
+  const torch::Tensor are_t = a_real->weight.t(), aim_t = a_imag->weight.t();
+  return torch::cat({torch::cat({are_t, aim_t}, 1), torch::cat({-aim_t, are_t}, 1)}, 0);
 }
 
 torch::Tensor SpatialGradientFeaturesImpl::forward(const torch::Tensor& x_diffused, const OperatorTensors& ops) {
@@ -113,10 +135,10 @@ torch::Tensor SpatialGradientFeaturesImpl::forward(const torch::Tensor& x_diffus
   // (measured: narrowing a stacked 2#V by C product into gx, gy and re, im cost a zero-filled full-size tensor per
   // slice in the backward; this layout has no slices and one larger GEMM instead of two).
   const torch::Tensor gxy = GradientProduct(ops, x_diffused);
-  const torch::Tensor are_t = a_real->weight.t(), aim_t = a_imag->weight.t();
-  const torch::Tensor w = torch::cat({torch::cat({are_t, aim_t}, 1), torch::cat({-aim_t, are_t}, 1)}, 0);
-  const torch::Tensor b = torch::mm(gxy, w);                              // [bre | bim]
-  return torch::tanh(PairedDot(gxy, b));                                   // tanh(gx * bre + gy * bim)
+  const torch::Tensor b = CurrentMatmulPrecision() == MatmulPrecision::kBFloat16
+                              ? torch::mm(gxy.to(kBF16), ComplexLinearWeight().to(kBF16)).to(torch::kFloat32)
+                              : torch::mm(gxy, ComplexLinearWeight());  // [bre | bim]
+  return torch::tanh(PairedDot(gxy, b));                                 // tanh(gx * bre + gy * bim)
 }
 
 DiffusionNetBlockImpl::DiffusionNetBlockImpl(int width, bool dropout, double dropout_probability) {
@@ -134,9 +156,36 @@ DiffusionNetBlockImpl::DiffusionNetBlockImpl(int width, bool dropout, double dro
 }
 
 torch::Tensor DiffusionNetBlockImpl::forward(const torch::Tensor& x, const OperatorTensors& ops) {
+  if (CurrentMatmulPrecision() == MatmulPrecision::kBFloat16 && x.scalar_type() == torch::kFloat32) {
+    return ForwardBFloat16(x, ops);
+  }
   const torch::Tensor x_diffused = diffusion(x, ops);
   const torch::Tensor g = gradient_features(x_diffused, ops);
   return x + mlp->forward(torch::cat({x, x_diffused, g}, 1));
+}
+
+// The same block with bfloat16 products (core/nn/matmul_precision.h). Casting a #V by C tensor costs about as much
+// as a bfloat16 product with it (measured: ~0.9 ms for 5000 x 384 either way, one core), so each activation is
+// cast once and kept in the precision its consumers want: x and x_d in bfloat16 for the products and the MLP's
+// input, x_d also in float32 for the gradient kernel; the MLP's hidden layers stay bfloat16 (bias added there, as
+// autocast does) and only its output returns to float32 for the residual sum.
+torch::Tensor DiffusionNetBlockImpl::ForwardBFloat16(const torch::Tensor& x, const OperatorTensors& ops) {
+  const torch::Tensor x_bf16 = x.to(kBF16);
+  const torch::Tensor x_diffused_bf16 = diffusion->ForwardBFloat16(x_bf16, ops);
+  const torch::Tensor g = gradient_features(x_diffused_bf16.to(torch::kFloat32), ops);
+  torch::Tensor h = torch::cat({x_bf16, x_diffused_bf16, g.to(kBF16)}, 1);
+  for (torch::nn::AnyModule& layer : *mlp) {
+    if (const auto* linear = layer.ptr()->as<torch::nn::LinearImpl>()) {
+      h = torch::addmm(linear->bias.to(kBF16), h, linear->weight.to(kBF16).t());
+    } else if (layer.ptr()->as<FastDropoutImpl>() != nullptr) {
+      h = layer.forward(h.to(torch::kFloat32)).to(kBF16);  // FastDropout's hashed masks are float32-only
+    } else {
+      h = layer.forward(h);
+    }
+  }
+  // (Measured: computing the last linear layer in float32 instead, so that the block's update is not rounded to
+  // 8 bits, changed the FAUST_r model's bfloat16 score by 0.03 %: the rounding inside dominates.)
+  return x + h.to(torch::kFloat32);
 }
 
 DiffusionNetImpl::DiffusionNetImpl(const DiffusionNetOptions& options) : options_(options) {

@@ -34,7 +34,12 @@ class LearnedTimeDiffusionImpl : public torch::nn::Module {
  public:
   explicit LearnedTimeDiffusionImpl(int channels);
   torch::Tensor forward(const torch::Tensor& x, const OperatorTensors& ops);
+  // bfloat16 x in, bfloat16 x_d out (float32 accumulation): the block's bfloat16 path.
+  torch::Tensor ForwardBFloat16(const torch::Tensor& x_bf16, const OperatorTensors& ops);
   torch::Tensor time;  // channels, initialised to 0
+
+ private:
+  torch::Tensor Decay(const OperatorTensors& ops);  // exp(-lambda t), k by C (clamps t as documented in .cc)
 };
 TORCH_MODULE(LearnedTimeDiffusion);
 
@@ -42,18 +47,26 @@ TORCH_MODULE(LearnedTimeDiffusion);
 class SpatialGradientFeaturesImpl : public torch::nn::Module {
  public:
   explicit SpatialGradientFeaturesImpl(int channels);
+  // Products in the calling thread's matmul precision; x_diffused and the result are float32.
   torch::Tensor forward(const torch::Tensor& x_diffused, const OperatorTensors& ops);
   torch::nn::Linear a_real{nullptr}, a_imag{nullptr};
+
+ private:
+  torch::Tensor ComplexLinearWeight() const;  // [[Are^T, Aim^T], [-Aim^T, Are^T]], 2C by 2C
 };
 TORCH_MODULE(SpatialGradientFeatures);
 
 class DiffusionNetBlockImpl : public torch::nn::Module {
  public:
   DiffusionNetBlockImpl(int width, bool dropout, double dropout_probability);
+  // float32 in and out; the products run in the calling thread's matmul precision (core/nn/matmul_precision.h).
   torch::Tensor forward(const torch::Tensor& x, const OperatorTensors& ops);
   LearnedTimeDiffusion diffusion{nullptr};
   SpatialGradientFeatures gradient_features{nullptr};
   torch::nn::Sequential mlp{nullptr};
+
+ private:
+  torch::Tensor ForwardBFloat16(const torch::Tensor& x, const OperatorTensors& ops);
 };
 TORCH_MODULE(DiffusionNetBlock);
 

@@ -9,12 +9,13 @@
 #include <ATen/Parallel.h>
 
 #include "absl/strings/str_cat.h"
+#include "core/nn/matmul_precision.h"
 
 namespace meshae::nn {
 
 size_t OperatorTensors::ApproximateBytes() const {
   size_t bytes = 0;
-  for (const torch::Tensor* t : {&mass, &evals, &evecs, &evecs_t_mass}) {
+  for (const torch::Tensor* t : {&mass, &evals, &evecs, &evecs_t_mass, &evecs_bf16, &evecs_t_mass_bf16}) {
     if (t->defined()) bytes += t->numel() * t->element_size();
   }
   if (gradients.defined()) bytes += gradients._nnz() * (2 * sizeof(int64_t) + sizeof(float));
@@ -174,6 +175,11 @@ torch::Tensor GradientProduct(const OperatorTensors& ops, const torch::Tensor& x
   return torch::cat({stacked.narrow(0, 0, n), stacked.narrow(0, n, n)}, 1);
 }
 
+void AddBFloat16Copies(OperatorTensors& tensors) {
+  if (!tensors.evecs_bf16.defined()) tensors.evecs_bf16 = tensors.evecs.to(torch::kBFloat16);
+  if (!tensors.evecs_t_mass_bf16.defined()) tensors.evecs_t_mass_bf16 = tensors.evecs_t_mass.to(torch::kBFloat16);
+}
+
 absl::StatusOr<OperatorTensors> ToOperatorTensors(const MeshOperators& ops, int k_eig, torch::Device device) {
   const int64_t n = ops.num_vertices();
   if (n < 1) return absl::InvalidArgumentError("operators: no vertices");
@@ -196,6 +202,7 @@ absl::StatusOr<OperatorTensors> ToOperatorTensors(const MeshOperators& ops, int 
   const Eigen::MatrixXd evecs = ops.evecs.leftCols(k_eig);
   t.evecs = ToTensor(evecs, device);
   t.evecs_t_mass = ToTensor((evecs.array().colwise() * ops.mass.array()).matrix().transpose(), device);
+  if (CurrentMatmulPrecision() == MatmulPrecision::kBFloat16) AddBFloat16Copies(t);
 
   // Stack gradX over gradY as COO (row, col, value).
   const int64_t nnz = ops.grad_x.nonZeros() + ops.grad_y.nonZeros();

@@ -17,6 +17,9 @@ struct OperatorTensors {
   torch::Tensor evals;           // k_eig
   torch::Tensor evecs;           // #V by k_eig
   torch::Tensor evecs_t_mass;    // k_eig by #V: Phi^T M, the projection onto the basis (precomputed once)
+  // bfloat16 copies of evecs and evecs_t_mass, made only when the conversion ran under bfloat16 matmul precision
+  // (core/nn/matmul_precision.h); otherwise undefined and the network casts per product.
+  torch::Tensor evecs_bf16, evecs_t_mass_bf16;
   // gradX stacked over gradY: one sparse (2 #V) by #V matrix, so that both gradient components come from one
   // sparse product (measured: one stacked COO product is faster than two, and COO beats CSR here).
   torch::Tensor gradients;
@@ -40,6 +43,10 @@ struct OperatorTensors {
 // missing or anything is non-finite). `device`: where the tensors live (CPU unless a CUDA build is available).
 absl::StatusOr<OperatorTensors> ToOperatorTensors(const MeshOperators& ops, int k_eig,
                                                   torch::Device device = torch::kCPU);
+
+// Fills evecs_bf16 and evecs_t_mass_bf16 if they are missing (ToOperatorTensors does when it runs under bfloat16
+// matmul precision; a training run in bfloat16 calls this for operators converted before it started).
+void AddBFloat16Copies(OperatorTensors& tensors);
 
 // [gradX x | gradY x] (#V by 2C: the two gradient components of a channel side by side in a row, the layout that
 // lets the complex-linear map be one 2C x 2C product) with autograd. CPU float inputs use the CSR kernel (x's

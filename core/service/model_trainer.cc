@@ -32,6 +32,7 @@ Json TrainingOptionsJson(const AutoencoderTrainingOptions& o) {
           {"augment_rotation_axis", o.augment_rotation_axis},
           {"augment_scale", o.augment_scale},
           {"weight_average_decay", o.weight_average_decay},
+          {"matmul_precision", std::string(nn::MatmulPrecisionName(o.matmul_precision))},
           {"batch_size", 1}};
 }
 

@@ -10,6 +10,7 @@
 
 #include "core/mesh/draco_codec.h"
 #include "core/mesh/primitives.h"
+#include "core/nn/matmul_precision.h"
 
 namespace meshae::server {
 namespace {
@@ -167,6 +168,7 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   EXPECT_EQ(gt->training.augment_rotation_axis, -1);
   EXPECT_EQ(gt->training.augment_scale, 0);
   EXPECT_EQ(gt->training.weight_average_decay, 0);
+  EXPECT_EQ(gt->training.matmul_precision, nn::MatmulPrecision::kFloat32);
   EXPECT_EQ(gt->training.epochs, 150);
   EXPECT_DOUBLE_EQ(gt->training.learning_rate, 1e-3);
   EXPECT_EQ(gt->training.lr_step_epochs, 50);
@@ -193,6 +195,7 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   o.set_augment_rotation_axis("z");
   o.set_augment_scale(0.15);
   o.set_weight_average_decay(0.999);
+  o.set_matmul_precision("bfloat16");
   auto set = AutoencoderSettingsFromProto(o, /*ground_truth_maps=*/false);
   ASSERT_TRUE(set.ok()) << set.status();
   EXPECT_EQ(set->config.pooling, PoolingKind::kGlobal);
@@ -205,6 +208,7 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   EXPECT_EQ(set->training.augment_rotation_axis, 2);
   EXPECT_DOUBLE_EQ(set->training.augment_scale, 0.15);
   EXPECT_DOUBLE_EQ(set->training.weight_average_decay, 0.999);
+  EXPECT_EQ(set->training.matmul_precision, nn::MatmulPrecision::kBFloat16);
   EXPECT_EQ(set->config.seed, 9u);
   EXPECT_EQ(set->training.epochs, 2);
   EXPECT_DOUBLE_EQ(set->training.learning_rate, 0.01);
@@ -244,6 +248,8 @@ TEST(ProtoConvertTest, AutoencoderSettingsRefusalsNameTheField) {
   refused([](auto& o) { o.set_augment_scale(2); }, "autoencoder.augment_scale");
   refused([](auto& o) { o.set_augment_scale(std::nan("")); }, "autoencoder.augment_scale");
   refused([](auto& o) { o.set_weight_average_decay(1); }, "autoencoder.weight_average_decay");
+  refused([](auto& o) { o.set_matmul_precision("float16"); }, "autoencoder.matmul_precision");
+  refused([](auto& o) { o.set_matmul_precision("BFLOAT16"); }, "autoencoder.matmul_precision");
   refused([](auto& o) { o.set_weight_average_decay(-0.5); }, "autoencoder.weight_average_decay");
   refused([](auto& o) { o.set_weight_average_decay(std::numeric_limits<double>::infinity()); },
           "autoencoder.weight_average_decay");

@@ -5,6 +5,7 @@
 //   forward     one forward pass under NoGradGuard (median of --reps, after one warm-up);
 //   train_step  forward, MSE against a fixed random target, backward, Adam step (median of --reps, after warm-up);
 //               --dropout P puts dropout in the blocks' MLPs (train step only: the forward is inference).
+// --matmul-precision bfloat16 runs the blocks' products in bfloat16 (core/nn/matmul_precision.h).
 #include <algorithm>
 #include <cstdio>
 #include <iostream>
@@ -20,11 +21,13 @@
 #include "core/mesh/mesh_io.h"
 #include "core/mesh/normalization.h"
 #include "core/nn/diffusion_net.h"
+#include "core/nn/matmul_precision.h"
 #include "core/nn/operator_tensors.h"
 #include "core/nn/torch_runtime.h"
 #include "core/spectral/mesh_operators.h"
 #include "tools/lab/commands.h"
 #include "tools/lab/lab_output.h"
+#include "tools/lab/model_settings.h"
 
 namespace meshae::lab {
 namespace {
@@ -39,6 +42,7 @@ struct BenchDiffusionNetOptions {
   int k_eig = 128;
   bool json = false;
   double dropout = 0;   // > 0: dropout with this probability in the train step (inference never drops)
+  nn::MatmulPrecision matmul_precision = nn::MatmulPrecision::kFloat32;
   std::string profile;  // chrome trace of one extra forward + train step (LibTorch's legacy profiler)
 };
 
@@ -51,6 +55,7 @@ double Median(std::vector<double> v) {
 int RunBenchDiffusionNet(const BenchDiffusionNetOptions& options) {
   nn::ConfigureTorchThreads(options.threads);
   nn::LogTorchRuntime();
+  nn::SetDefaultMatmulPrecision(options.matmul_precision);
   absl::StatusOr<TriMesh> mesh = ReadMesh(options.mesh_path);
   if (!mesh.ok()) return Fail(mesh.status(), options.mesh_path);
 
@@ -117,6 +122,7 @@ int RunBenchDiffusionNet(const BenchDiffusionNetOptions& options) {
       {"parameters", nn::CountParameters(*net)},
       {"threads", nn::TorchThreads()},
       {"dropout", options.dropout},
+      {"matmul_precision", nn::MatmulPrecisionName(options.matmul_precision)},
       {"k_eig", ops->k()},
       {"runtime", nn::DescribeTorchRuntime()},
       {"seconds",
@@ -124,9 +130,11 @@ int RunBenchDiffusionNet(const BenchDiffusionNetOptions& options) {
   if (options.json) {
     std::cout << out.dump(2) << "\n";
   } else {
-    std::printf("%lld vertices, %lld parameters, %d threads: operators %.3f s, forward %.4f s, train step %.4f s\n",
+    std::printf("%lld vertices, %lld parameters, %d threads, %s products: operators %.3f s, forward %.4f s, train "
+                "step %.4f s\n",
                 static_cast<long long>(mesh->num_vertices()), static_cast<long long>(nn::CountParameters(*net)),
-                nn::TorchThreads(), operators_seconds, Median(forward), Median(train_step));
+                nn::TorchThreads(), std::string(nn::MatmulPrecisionName(options.matmul_precision)).c_str(), operators_seconds,
+                Median(forward), Median(train_step));
   }
   return kExitOk;
 }
@@ -148,6 +156,7 @@ void RegisterBenchDiffusionNetCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--k-eig", options->k_eig, "eigenpairs")->check(CLI::Range(1, 1024));
   cmd->add_option("--dropout", options->dropout, "dropout probability of the train step (default 0: none)")
       ->check(CLI::Range(0.0, 0.99));
+  AddMatmulPrecisionOption(cmd, &options->matmul_precision);
   cmd->add_option("--profile", options->profile, "write a chrome trace of one forward + train step to this file");
   cmd->add_flag("--json", options->json, "print a JSON report");
   cmd->callback([options, &exit_code] { exit_code = RunBenchDiffusionNet(*options); });

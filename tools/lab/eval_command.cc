@@ -33,6 +33,7 @@
 #include "tools/lab/commands.h"
 #include "tools/lab/lab_output.h"
 #include "tools/lab/match_settings.h"
+#include "tools/lab/model_settings.h"
 
 namespace meshae::lab {
 namespace {
@@ -40,6 +41,7 @@ namespace {
 struct EvalOptions {
   std::string model_dir, dataset_path, split, maps, dump_dir;
   int torch_threads = 1;  // measured: 2 threads oversubscribe 2 cores (docs/benchmarks.md)
+  nn::MatmulPrecision matmul_precision = nn::MatmulPrecision::kFloat32;
   std::string shapes = "test";  // which of the split's shapes: test | train
   int limit = 0;  // evaluate the first N shapes only (0: all)
   bool json = false;
@@ -75,6 +77,7 @@ absl::Status WriteDump(const std::string& dir, const std::string& name, const Tr
 int RunEval(const EvalOptions& o) {
   Stopwatch total;
   nn::ConfigureTorchThreads(o.torch_threads);
+  nn::SetDefaultMatmulPrecision(o.matmul_precision);  // before loading: the templates' operators follow it
   absl::StatusOr<std::shared_ptr<const StoredModel>> stored = LoadModelDirectory(o.model_dir);
   if (!stored.ok()) return Fail(stored.status(), o.model_dir);
   absl::StatusOr<std::shared_ptr<const LatentCodec>> codec = LoadLatentCodec(**stored);
@@ -166,6 +169,7 @@ int RunEval(const EvalOptions& o) {
                         {"split", split_name},
                         {"scored", o.shapes},
                         {"maps", PointMapSourceName(build.maps)},
+                        {"matmul_precision", nn::MatmulPrecisionName(o.matmul_precision)},
                         {"metric", "squared error on [-1,1] category-box-normalised meshes (uniform scale)"},
                         {"mse_sum_per_shape", model_all.Json()["mse_sum_per_shape"]},
                         {"mse_per_vertex", model_all.Json()["mse_per_vertex"]},
@@ -205,6 +209,7 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"gt", "axiomatic"}));
   cmd->add_option("--dump", o->dump_dir, "write input, reconstruction and truth meshes per shape here");
   cmd->add_option("--limit", o->limit, "score only the first N shapes")->check(CLI::Range(0, 1000000));
+  AddMatmulPrecisionOption(cmd, &o->matmul_precision);
   cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default 1; 0: all cores)")
       ->check(CLI::Range(0, 256));
   cmd->add_flag("--json", o->json, "print a JSON report");

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <map>
 
 #include "absl/strings/str_format.h"
 
@@ -17,6 +18,16 @@ DatasetDefaults DefaultsFor(const Dataset& dataset) {
     d.latent_features = 40;
   }
   return d;
+}
+
+CLI::Option* AddMatmulPrecisionOption(CLI::App* cmd, nn::MatmulPrecision* precision) {
+  const std::map<std::string, nn::MatmulPrecision> names = {{"float32", nn::MatmulPrecision::kFloat32},
+                                                            {"bfloat16", nn::MatmulPrecision::kBFloat16}};
+  return cmd
+      ->add_option("--matmul-precision", *precision,
+                   "precision of the DiffusionNet blocks' products: float32 (default) or bfloat16 (mixed precision; "
+                   "~2x faster on CPUs with AMX / AVX-512 BF16, see docs/benchmarks.md)")
+      ->transform(CLI::CheckedTransformer(names));
 }
 
 std::string FormatDuration(double seconds) {

@@ -7,6 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include "core/data/dataset.h"
+#include "core/nn/matmul_precision.h"
 #include "core/service/model_trainer.h"
 
 namespace meshae::lab {
@@ -21,6 +22,9 @@ DatasetDefaults DefaultsFor(const Dataset& dataset);
 // on a terminal, one line per epoch otherwise; basis and example stages as "[stage step/total] item" lines.
 ModelTrainingCallback StderrTrainingProgress();
 
-std::string FormatDuration(double seconds);  // "1h02m", "3m07s", "12.3s"
+std::string FormatDuration(double seconds);
+
+// --matmul-precision float32|bfloat16 (core/nn/matmul_precision.h) into *precision.
+CLI::Option* AddMatmulPrecisionOption(CLI::App* cmd, nn::MatmulPrecision* precision);  // "1h02m", "3m07s", "12.3s"
 
 }  // namespace meshae::lab

@@ -173,6 +173,7 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--operator-cache", o->operator_cache_dir, "operator cache directory (default MODEL_DIR.operators)");
   cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default 1; 0: all cores)")
       ->check(CLI::Range(0, 256));
+  AddMatmulPrecisionOption(cmd, &o->training.matmul_precision);
   cmd->add_flag("--json", o->json, "print a JSON report");
   AddBasisFlags(cmd, o->basis);
   cmd->callback([o, cmd, &exit_code] {

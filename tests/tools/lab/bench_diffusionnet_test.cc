@@ -56,7 +56,24 @@ TEST(BenchDiffusionNetTest, JsonHasEveryField) {
   EXPECT_EQ(j["vertices"].get<int>(), 11 * 16 + 2);
   EXPECT_GT(j["parameters"].get<int>(), 0);
   EXPECT_EQ(j["threads"].get<int>(), 1);
+  EXPECT_EQ(j["matmul_precision"].get<std::string>(), "float32");
   for (const char* stage : {"operators", "forward", "train_step"}) EXPECT_GT(j["seconds"][stage].get<double>(), 0.0) << stage;
+}
+
+TEST(BenchDiffusionNetTest, RunsInBFloat16AndRefusesUnknownPrecisions) {
+  const fs::path path = fs::temp_directory_path() / ("meshae_bench_dn_bf16_" + std::to_string(::getpid()) + ".obj");
+  std::ofstream(path) << UvSphereObj(12, 16);
+  const std::string base = "bench diffusionnet " + path.string() + " --width 16 --blocks 2 --out 5 --reps 1 --k-eig 16";
+  const meshae::testing::LabRunResult low =
+      meshae::testing::RunLabBinary(base + " --matmul-precision bfloat16 --json", "2>/dev/null");
+  const meshae::testing::LabRunResult bad = meshae::testing::RunLabBinary(base + " --matmul-precision half", "2>&1");
+  fs::remove(path);
+  ASSERT_EQ(low.exit_code, 0) << low.output;
+  const nlohmann::json j = nlohmann::json::parse(low.output);
+  EXPECT_EQ(j["matmul_precision"].get<std::string>(), "bfloat16");
+  EXPECT_GT(j["seconds"]["train_step"].get<double>(), 0.0);
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.output.find("--matmul-precision"), std::string::npos) << bad.output;
 }
 
 TEST(BenchDiffusionNetTest, MissingMeshFails) {

@@ -77,6 +77,7 @@ TEST_F(ModelCommandsTest, TrainWritesAStoreLayoutModel) {
   EXPECT_EQ(j["config"]["latent_cols"], 6);
   ASSERT_EQ(j["training"]["epoch_losses"].size(), 3u);
   EXPECT_LT(j["training"]["epoch_losses"][2].get<double>(), j["training"]["epoch_losses"][0].get<double>());
+  EXPECT_EQ(j["training"]["options"]["matmul_precision"], "float32");
   for (const char* file : {"manifest.json", "weights.bin", "basis/manifest.json"}) {
     EXPECT_TRUE(fs::exists(fs::path(Sub("ae")) / file)) << file;
   }
@@ -137,14 +138,30 @@ TEST_F(ModelCommandsTest, EvalReportsTheModelAndTheLinearCodec) {
 }
 
 TEST_F(ModelCommandsTest, ResumeContinuesFromTheCheckpoint) {
+  // ... also in the other matmul precision: the checkpoint is float32 either way.
   ASSERT_EQ(train_->exit_code, 0) << train_->errors;
   fs::copy(Sub("ae.checkpoints"), Sub("resume.checkpoints"), fs::copy_options::recursive);
   const RunResult run = Run("train --dataset " + Data() + " --epochs 5" + kTiny + " --out " + Sub("resume") +
-                            " --operator-cache " + Sub("ae.operators") + " --resume --json");
+                            " --operator-cache " + Sub("ae.operators") + " --resume --matmul-precision bfloat16 --json");
   ASSERT_EQ(run.exit_code, 0) << run.errors;
   const Json j = Parse(run);
   EXPECT_EQ(j["training"]["resumed_from_epoch"], 3);
   EXPECT_EQ(j["training"]["epochs_run"], 2);
+  EXPECT_EQ(j["training"]["options"]["matmul_precision"], "bfloat16");
+  const Json& losses = j["training"]["epoch_losses"];  // epochs 4 and 5
+  const Json first = Parse(*train_);
+  const Json& before = first["training"]["epoch_losses"];  // epochs 1-3, float32
+  ASSERT_EQ(losses.size(), 2u);
+  // bfloat16 products continue the float32 run's descent instead of jumping back up.
+  EXPECT_LT(losses[1].get<double>(), 1.5 * before[2].get<double>());
+  EXPECT_LT(losses[1].get<double>(), before[0].get<double>());
+
+  const RunResult eval = Run("eval --model " + Sub("resume") + " --dataset " + Data() +
+                             " --matmul-precision bfloat16 --json");
+  ASSERT_EQ(eval.exit_code, 0) << eval.errors;
+  const Json e = Parse(eval);
+  EXPECT_EQ(e["matmul_precision"], "bfloat16");
+  EXPECT_GT(e["mse_sum_per_shape"].get<double>(), 0);
 }
 
 TEST_F(ModelCommandsTest, GlobalPoolingAndLinearKinds) {
