@@ -195,7 +195,7 @@ struct AutoencoderOptionsData {
   std::string augment_rotation_axis;  // "" (off) | "x" | "y" | "z"
   double augment_scale = 0;           // 0: off
   double weight_average_decay = 0;    // 0: off
-  std::string matmul_precision;       // "" (the server's default, float32) | "float32" | "bfloat16"
+  std::string matmul_precision;       // "" or "float32" (default) | "bfloat16": the training job's products
   int k_eig = 0;
   bool any_set() const {
     return !pooling.empty() || latent_features != 0 || width != 0 || blocks != 0 || epochs != 0 ||
