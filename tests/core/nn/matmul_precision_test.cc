@@ -1,6 +1,6 @@
 // bfloat16 matmul precision: the setting (names, per-thread scope), the bfloat16 copies of the operators, and the
 // network in bfloat16 against float32: close forward and gradients, a real difference (the products did change
-// precision), and a small network that still overfits one mesh.
+// precision), dropout in the bfloat16 path, and a small network that still overfits one mesh.
 #include <cmath>
 #include <thread>
 
@@ -158,6 +158,31 @@ TEST(MatmulPrecisionTest, BFloat16InferenceMatchesAcrossCallsAndWithCastCopies) 
   const torch::Tensor a = net(x, plain);
   const torch::Tensor b = net(x, with_copies);
   EXPECT_TRUE(torch::equal(a, b));
+}
+
+TEST(MatmulPrecisionTest, BFloat16WithDropoutDropsInTrainingOnlyAndReachesEveryParameter) {
+  const ScopedMatmulPrecision scope(MatmulPrecision::kBFloat16);
+  const OperatorTensors ops = Tensors();
+  torch::manual_seed(13);
+  DiffusionNetOptions options;
+  options.width = 16;
+  options.blocks = 2;
+  options.dropout = true;
+  DiffusionNet net(options);
+  const torch::Tensor x = ToTensor(Sphere().mesh.V);
+  net->train();
+  const torch::Tensor a = net(x, ops);
+  const torch::Tensor b = net(x, ops);
+  EXPECT_FALSE(torch::equal(a, b));  // fresh masks per call
+  a.pow(2).sum().backward();
+  for (const auto& item : net->named_parameters()) {
+    ASSERT_TRUE(item.value().grad().defined()) << item.key();
+    EXPECT_TRUE(torch::isfinite(item.value().grad()).all().item<bool>()) << item.key();
+    EXPECT_GT(item.value().grad().abs().sum().item<double>(), 0.0) << item.key();
+  }
+  net->eval();
+  torch::NoGradGuard no_grad;
+  EXPECT_TRUE(torch::equal(net(x, ops), net(x, ops)));  // inference never drops
 }
 
 TEST(MatmulPrecisionTest, BFloat16NetworkOverfitsOneMesh) {
