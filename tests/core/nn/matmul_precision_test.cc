@@ -48,6 +48,17 @@ double RelativeError(const torch::Tensor& a, const torch::Tensor& b) {
   return (a - b).norm().item<double>() / b.norm().item<double>();
 }
 
+// A seeded DiffusionNet of the given size (xyz in, `out` channels out).
+DiffusionNet SeededNet(uint64_t seed, int width, int blocks, int out = 3, bool dropout = false) {
+  torch::manual_seed(seed);
+  DiffusionNetOptions options;
+  options.width = width;
+  options.blocks = blocks;
+  options.out_channels = out;
+  options.dropout = dropout;
+  return DiffusionNet(options);
+}
+
 TEST(MatmulPrecisionTest, NamesRoundTripAndUnknownNamesAreRefused) {
   for (MatmulPrecision p : {MatmulPrecision::kFloat32, MatmulPrecision::kBFloat16}) {
     absl::StatusOr<MatmulPrecision> parsed = ParseMatmulPrecision(MatmulPrecisionName(p));
@@ -109,12 +120,7 @@ struct NetworkRun {
 NetworkRun ForwardBackward(MatmulPrecision precision, bool training) {
   const ScopedMatmulPrecision scope(precision);
   const OperatorTensors ops = Tensors();
-  torch::manual_seed(11);
-  DiffusionNetOptions options;
-  options.width = 32;
-  options.blocks = 2;
-  options.out_channels = 4;
-  DiffusionNet net(options);
+  DiffusionNet net = SeededNet(11, 32, 2, 4);
   training ? net->train() : net->eval();
   const torch::Tensor x = ToTensor(Sphere().mesh.V);
   NetworkRun run;
@@ -143,11 +149,7 @@ TEST(MatmulPrecisionTest, BFloat16NetworkIsCloseToFloat32ButNotEqual) {
 
 TEST(MatmulPrecisionTest, BFloat16InferenceMatchesAcrossCallsAndWithCastCopies) {
   // Inference with and without the precomputed bfloat16 operators: the cast-per-product path gives the same result.
-  torch::manual_seed(12);
-  DiffusionNetOptions options;
-  options.width = 16;
-  options.blocks = 1;
-  DiffusionNet net(options);
+  DiffusionNet net = SeededNet(12, 16, 1);
   net->eval();
   torch::NoGradGuard no_grad;
   const torch::Tensor x = ToTensor(Sphere().mesh.V);
@@ -163,12 +165,7 @@ TEST(MatmulPrecisionTest, BFloat16InferenceMatchesAcrossCallsAndWithCastCopies) 
 TEST(MatmulPrecisionTest, BFloat16WithDropoutDropsInTrainingOnlyAndReachesEveryParameter) {
   const ScopedMatmulPrecision scope(MatmulPrecision::kBFloat16);
   const OperatorTensors ops = Tensors();
-  torch::manual_seed(13);
-  DiffusionNetOptions options;
-  options.width = 16;
-  options.blocks = 2;
-  options.dropout = true;
-  DiffusionNet net(options);
+  DiffusionNet net = SeededNet(13, 16, 2, 3, /*dropout=*/true);
   const torch::Tensor x = ToTensor(Sphere().mesh.V);
   net->train();
   const torch::Tensor a = net(x, ops);
@@ -188,11 +185,7 @@ TEST(MatmulPrecisionTest, BFloat16WithDropoutDropsInTrainingOnlyAndReachesEveryP
 TEST(MatmulPrecisionTest, BFloat16NetworkOverfitsOneMesh) {
   const ScopedMatmulPrecision scope(MatmulPrecision::kBFloat16);
   const OperatorTensors ops = Tensors();
-  torch::manual_seed(5);
-  DiffusionNetOptions options;
-  options.width = 32;
-  options.blocks = 2;
-  DiffusionNet net(options);
+  DiffusionNet net = SeededNet(5, 32, 2);
   const torch::Tensor xyz = ToTensor(Sphere().mesh.V);
   const double c = std::cos(M_PI / 6), s = std::sin(M_PI / 6);
   const torch::Tensor r = torch::tensor({{c, -s, 0.0}, {s, c, 0.0}, {0.0, 0.0, 1.0}}, torch::kFloat32) * 0.8;
