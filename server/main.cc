@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <mutex>
 #include <sstream>
 #include <string>
@@ -139,19 +140,28 @@ int Run(const ServerConfig& config) {
           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / std::max(1, config.workers));
   meshae::nn::ConfigureTorchThreads(torch_threads);
   meshae::nn::LogTorchRuntime();
-  // Before any model loads: the templates' operators get their bfloat16 copies under bfloat16.
-  absl::StatusOr<meshae::nn::MatmulPrecision> precision = meshae::nn::ParseMatmulPrecision(config.matmul_precision);
-  if (!precision.ok()) {
-    spdlog::error("--matmul-precision: {}", precision.status().ToString());
-    return 1;
+  // Each model's products: its training precision ("model"), or one precision for all.
+  std::optional<meshae::nn::MatmulPrecision> inference_precision;
+  if (config.matmul_precision != "model") {
+    absl::StatusOr<meshae::nn::MatmulPrecision> precision = meshae::nn::ParseMatmulPrecision(config.matmul_precision);
+    if (!precision.ok()) {
+      spdlog::error("--matmul-precision: {} (or model)", precision.status().ToString());
+      return 1;
+    }
+    meshae::nn::SetDefaultMatmulPrecision(*precision);  // warns when bfloat16 is emulated on this CPU
+    inference_precision = *precision;
+    spdlog::info("matmul precision of inference: {} for every model", config.matmul_precision);
+  } else {
+    spdlog::info("matmul precision of inference: each model's training precision ({})",
+                 meshae::nn::CpuHasNativeBFloat16() ? "this CPU multiplies bfloat16 natively"
+                                                    : "bfloat16 models in float32: this CPU only emulates bfloat16");
   }
-  meshae::nn::SetDefaultMatmulPrecision(*precision);
-  spdlog::info("matmul precision of inference: {}", config.matmul_precision);
 
   meshae::OperatorCacheOptions cache_options;
   cache_options.max_memory_bytes = static_cast<size_t>(config.cache_bytes);
   meshae::OperatorCache cache(cache_options);
   meshae::LatentServiceOptions latent_options;
+  latent_options.matmul_precision = inference_precision;
   latent_options.validation.inspect.limits = {config.max_vertices, config.max_faces};
   meshae::LatentService latent(store.get(), &cache, latent_options);
   meshae::TrainingJobs jobs(store.get(), &cache);
@@ -291,9 +301,10 @@ int main(int argc, char** argv) {
                  "LibTorch and BLAS threads (default: max(1, hardware threads / workers))")
       ->check(CLI::Range(1, 1024));
   app.add_option("--matmul-precision", config.matmul_precision,
-                 "precision of the networks' products for inference: float32 (default) or bfloat16 (faster on CPUs "
-                 "with AMX / AVX-512 BF16; a Train request chooses its own)")
-      ->check(CLI::IsMember({"float32", "bfloat16"}));
+                 "precision of the networks' products for inference: model (default: each model in the precision it "
+                 "was trained in, float32 where this CPU only emulates bfloat16), float32 or bfloat16 (every model; "
+                 "bfloat16 is ~2x faster on CPUs with AMX / AVX-512 BF16). A Train request chooses its own")
+      ->check(CLI::IsMember({"model", "float32", "bfloat16"}));
   app.add_option("--log-level", config.log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
   CLI11_PARSE(app, argc, argv);

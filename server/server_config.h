@@ -26,7 +26,9 @@ struct ServerConfig {
   std::string log_level = "info";
   int max_watchers = 64;
   int torch_threads = 0;              // LibTorch + BLAS threads; 0: max(1, hardware concurrency / workers)
-  std::string matmul_precision = "float32";  // inference default of the networks' products (core/nn)
+  // The networks' products for inference: "model" (each model in the precision it was trained in, float32 where
+  // this CPU only emulates bfloat16), "float32" or "bfloat16" (every model).
+  std::string matmul_precision = "model";
 };
 
 }  // namespace meshae::server

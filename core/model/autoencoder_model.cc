@@ -165,6 +165,17 @@ int AutoencoderModel::code_cols() const { return impl_->config.latent_features; 
 const AutoencoderConfig& AutoencoderModel::config() const { return impl_->config; }
 int64_t AutoencoderModel::parameter_count() const { return nn::CountParameters(*impl_->network); }
 
+void AutoencoderModel::SetInferencePrecision(nn::MatmulPrecision precision) {
+  impl_->inference_precision = precision;
+  if (precision == nn::MatmulPrecision::kBFloat16) {
+    for (nn::TemplateTensors& t : impl_->templates) nn::AddBFloat16Copies(t.ops);
+  }
+}
+
+std::optional<nn::MatmulPrecision> AutoencoderModel::inference_precision() const {
+  return impl_->inference_precision;
+}
+
 absl::StatusOr<Eigen::MatrixXd> AutoencoderModel::Encode(const MeshOperators& shape_ops,
                                                          const Eigen::MatrixXd& Ytilde_s,
                                                          const VertexMatrix& normalized_xyz) const {
@@ -178,6 +189,8 @@ absl::StatusOr<Eigen::MatrixXd> AutoencoderModel::Encode(const MeshOperators& sh
                                                    code_rows()));
   }
   Eigen::MatrixXd out;
+  std::optional<nn::ScopedMatmulPrecision> precision;  // before the conversion: it makes the bfloat16 copies
+  if (impl_->inference_precision) precision.emplace(*impl_->inference_precision);
   try {
     MESHAE_ASSIGN_OR_RETURN(const nn::OperatorTensors ops, nn::ToOperatorTensors(shape_ops, impl_->config.k_eig));
     MESHAE_ASSIGN_OR_RETURN(const torch::Tensor pool, impl_->PoolingMatrix(shape_ops, Ytilde_s));
@@ -205,6 +218,8 @@ absl::StatusOr<VertexMatrix> AutoencoderModel::Decode(int template_index, const 
   }
   if (!z.allFinite()) return absl::InvalidArgumentError("latent code has non-finite entries");
   VertexMatrix out;
+  std::optional<nn::ScopedMatmulPrecision> precision;
+  if (impl_->inference_precision) precision.emplace(*impl_->inference_precision);
   try {
     torch::NoGradGuard no_grad;
     out = nn::ToEigen(impl_->network->Decode(nn::ToTensor(z), impl_->templates[template_index]));

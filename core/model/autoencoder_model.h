@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -16,6 +17,7 @@
 #include "absl/status/statusor.h"
 #include "core/model/latent_codec.h"
 #include "core/model/saved_basis.h"
+#include "core/nn/matmul_precision.h"
 
 namespace meshae {
 
@@ -63,6 +65,13 @@ class AutoencoderModel : public LatentCodec {
 
   const AutoencoderConfig& config() const;
   int64_t parameter_count() const;
+
+  // Encode and Decode multiply in this precision (e.g. the one the model was trained in: each model scores best in
+  // its own, docs/results.md) instead of the calling thread's (nn::CurrentMatmulPrecision). Under bfloat16 the
+  // templates' operators get their bfloat16 copies here, once. Not thread-safe: call before the model is shared.
+  void SetInferencePrecision(nn::MatmulPrecision precision);
+  // Unset until SetInferencePrecision: the calling thread's precision applies.
+  std::optional<nn::MatmulPrecision> inference_precision() const;
 
   // The weights file of a stored model (core/nn/parameter_io.h format), and loading it back (errors of
   // LoadParameters; the model is unchanged on error).

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include <torch/torch.h>
@@ -19,6 +20,7 @@ struct AutoencoderModel::Impl {
   AutoencoderConfig config;
   nn::MeshAutoencoder network{nullptr};
   std::vector<nn::TemplateTensors> templates;  // one per basis template
+  std::optional<nn::MatmulPrecision> inference_precision;  // SetInferencePrecision
 
   // The pooling matrix of a shape (k2 by #V spectral, 1 by #V global) as a float tensor.
   absl::StatusOr<torch::Tensor> PoolingMatrix(const MeshOperators& shape_ops, const Eigen::MatrixXd& Ytilde_s) const;

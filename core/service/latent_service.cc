@@ -11,6 +11,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "spdlog/spdlog.h"
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
 
@@ -42,7 +43,12 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
     }
   }
   // Any kind the trainer makes (linear codec, autoencoder); FailedPrecondition for kinds this build cannot serve.
-  MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const LatentCodec> codec, LoadLatentCodec(*stored));
+  MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const LatentCodec> codec,
+                          LoadLatentCodec(*stored, CodecLoadOptions{options_.matmul_precision}));
+  if (const auto* autoencoder = dynamic_cast<const AutoencoderModel*>(codec.get()); autoencoder != nullptr) {
+    spdlog::info("model {} version {}: {} products", stored->manifest.name, stored->manifest.version,
+                 nn::MatmulPrecisionName(autoencoder->inference_precision().value_or(nn::CurrentMatmulPrecision())));
+  }
   auto sides = std::make_shared<std::vector<MatchSide>>();
   for (const BasisTemplate& t : stored->basis->templates) {
     absl::StatusOr<MatchSide> side = PrepareMatchSide(t.mesh, t.operators, options_.match);

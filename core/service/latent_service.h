@@ -28,6 +28,7 @@
 #include "core/mesh/tri_mesh.h"
 #include "core/mesh/validation.h"
 #include "core/model/latent_codec.h"
+#include "core/nn/matmul_precision.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
 
@@ -81,6 +82,9 @@ struct LatentServiceOptions {
   // Codes larger than this many entries are refused (a code is k2 by F: 45 x 22 for the FAUST autoencoder).
   int64_t max_code_entries = 1 << 20;
   int max_combination_inputs = 256;
+  // The autoencoders' products: unset, each model in the precision it was trained in (CodecLoadOptions in
+  // model_trainer.h); set, every model in this one.
+  std::optional<nn::MatmulPrecision> matmul_precision;
 };
 
 class LatentService {

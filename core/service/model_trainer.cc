@@ -138,7 +138,33 @@ absl::StatusOr<TrainedModel> TrainModel(const Dataset& dataset, const ModelTrain
   return out;
 }
 
-absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadLatentCodec(const StoredModel& stored) {
+nn::MatmulPrecision ServingMatmulPrecision(nn::MatmulPrecision training_precision) {
+  if (training_precision == nn::MatmulPrecision::kBFloat16 && !nn::CpuHasNativeBFloat16()) {
+    return nn::MatmulPrecision::kFloat32;
+  }
+  return training_precision;
+}
+
+absl::StatusOr<nn::MatmulPrecision> TrainedMatmulPrecision(const ModelManifest& manifest) {
+  if (manifest.training_json.empty()) return nn::MatmulPrecision::kFloat32;
+  const Json training = Json::parse(manifest.training_json, nullptr, /*allow_exceptions=*/false);
+  if (training.is_discarded() || !training.is_object()) {
+    return absl::InvalidArgumentError("manifest training is not a JSON object");
+  }
+  const auto options = training.find("options");
+  if (options == training.end() || !options->is_object()) return nn::MatmulPrecision::kFloat32;
+  const auto precision = options->find("matmul_precision");
+  if (precision == options->end()) return nn::MatmulPrecision::kFloat32;
+  if (!precision->is_string()) {
+    return absl::InvalidArgumentError("manifest training.options.matmul_precision must be a string");
+  }
+  absl::StatusOr<nn::MatmulPrecision> parsed = nn::ParseMatmulPrecision(precision->get<std::string>());
+  if (!parsed.ok()) return Annotate(parsed.status(), "manifest training.options.matmul_precision");
+  return *parsed;
+}
+
+absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadLatentCodec(const StoredModel& stored,
+                                                                   const CodecLoadOptions& options) {
   const Json config = Json::parse(stored.manifest.config_json, nullptr, /*allow_exceptions=*/false);
   if (config.is_discarded() || !config.is_object()) {
     return absl::InvalidArgumentError(absl::StrCat(stored.directory, ": manifest config is not a JSON object"));
@@ -160,6 +186,15 @@ absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadLatentCodec(const StoredM
     absl::StatusOr<std::string> bytes = ReadFileToString(path, int64_t{4} << 30);
     if (!bytes.ok()) return Annotate(bytes.status(), path);
     if (absl::Status s = (*model)->LoadWeights(*bytes); !s.ok()) return Annotate(s, path);
+    nn::MatmulPrecision precision = nn::MatmulPrecision::kFloat32;
+    if (options.matmul_precision) {
+      precision = *options.matmul_precision;
+    } else {
+      absl::StatusOr<nn::MatmulPrecision> trained = TrainedMatmulPrecision(stored.manifest);
+      if (!trained.ok()) return Annotate(trained.status(), stored.directory);
+      precision = ServingMatmulPrecision(*trained);
+    }
+    (*model)->SetInferencePrecision(precision);
     return std::shared_ptr<const LatentCodec>(*std::move(model));
   }
   return absl::FailedPreconditionError(absl::StrCat("model ", stored.manifest.name, " version ",

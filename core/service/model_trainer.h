@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "absl/status/status.h"
@@ -18,6 +19,7 @@
 #include "core/model/autoencoder_training.h"
 #include "core/model/basis_builder.h"
 #include "core/model/latent_codec.h"
+#include "core/nn/matmul_precision.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
 
@@ -65,8 +67,25 @@ struct TrainedModel {
 absl::StatusOr<TrainedModel> TrainModel(const Dataset& dataset, const ModelTrainingSpec& spec, OperatorCache& cache,
                                         const ModelTrainingCallback& progress = nullptr);
 
-// The codec that serves `stored`: the linear codec (config "detail") or the autoencoder (config + weights.bin).
-// FailedPrecondition for an unknown kind; the errors of reading and loading the weights, naming the file.
-absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadLatentCodec(const StoredModel& stored);
+struct CodecLoadOptions {
+  // The precision of an autoencoder's products. Unset: the one it was trained in (ServingMatmulPrecision), so that
+  // a model is served as it scores best; set: this one for every model (e.g. to compare precisions).
+  std::optional<nn::MatmulPrecision> matmul_precision;
+};
+
+// The precision a model trained in `training_precision` is served in when nothing forces one: the same, except
+// bfloat16 on a CPU that only emulates it (slower than float32 there), which gets float32.
+nn::MatmulPrecision ServingMatmulPrecision(nn::MatmulPrecision training_precision);
+
+// The precision a stored model was trained in: its manifest's training options (float32 when they name none, as
+// for linear codecs and models trained before the option existed). InvalidArgument naming the field when the
+// manifest's value is not a precision.
+absl::StatusOr<nn::MatmulPrecision> TrainedMatmulPrecision(const ModelManifest& manifest);
+
+// The codec that serves `stored`: the linear codec (config "detail") or the autoencoder (config + weights.bin,
+// its products in the precision `options` chooses). FailedPrecondition for an unknown kind; the errors of reading
+// and loading the weights, naming the file; InvalidArgument for a bad recorded precision.
+absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadLatentCodec(const StoredModel& stored,
+                                                                   const CodecLoadOptions& options = {});
 
 }  // namespace meshae

@@ -41,7 +41,7 @@ namespace {
 struct EvalOptions {
   std::string model_dir, dataset_path, split, maps, dump_dir;
   int torch_threads = 1;  // measured: 2 threads oversubscribe 2 cores (docs/benchmarks.md)
-  nn::MatmulPrecision matmul_precision = nn::MatmulPrecision::kFloat32;
+  std::string matmul_precision = "model";  // model (its training precision, as the server serves it) | float32 | bfloat16
   std::string shapes = "test";  // which of the split's shapes: test | train
   int limit = 0;  // evaluate the first N shapes only (0: all)
   bool json = false;
@@ -77,11 +77,23 @@ absl::Status WriteDump(const std::string& dir, const std::string& name, const Tr
 int RunEval(const EvalOptions& o) {
   Stopwatch total;
   nn::ConfigureTorchThreads(o.torch_threads);
-  nn::SetDefaultMatmulPrecision(o.matmul_precision);  // before loading: the templates' operators follow it
+  CodecLoadOptions load;  // "model": as the server serves it
+  if (o.matmul_precision != "model") {
+    absl::StatusOr<nn::MatmulPrecision> forced = nn::ParseMatmulPrecision(o.matmul_precision);
+    if (!forced.ok()) return Fail(forced.status(), "--matmul-precision");
+    nn::SetDefaultMatmulPrecision(*forced);  // warns when bfloat16 is emulated on this CPU
+    load.matmul_precision = *forced;
+  }
   absl::StatusOr<std::shared_ptr<const StoredModel>> stored = LoadModelDirectory(o.model_dir);
   if (!stored.ok()) return Fail(stored.status(), o.model_dir);
-  absl::StatusOr<std::shared_ptr<const LatentCodec>> codec = LoadLatentCodec(**stored);
+  absl::StatusOr<std::shared_ptr<const LatentCodec>> codec = LoadLatentCodec(**stored, load);
   if (!codec.ok()) return Fail(codec.status(), o.model_dir);
+  const auto* autoencoder = dynamic_cast<const AutoencoderModel*>(codec->get());
+  // What the products ran in: the autoencoder's own precision; a linear codec multiplies in double.
+  const std::string scored_precision =
+      autoencoder != nullptr ? std::string(nn::MatmulPrecisionName(
+                                   autoencoder->inference_precision().value_or(nn::CurrentMatmulPrecision())))
+                             : "double";
   absl::StatusOr<LinearCodecModel> linear = LinearCodecModel::Create((*stored)->basis, CodecDetail::kNone);
   if (!linear.ok()) return Fail(linear.status(), o.model_dir);
   const SavedBasis& basis = *(*stored)->basis;
@@ -169,7 +181,7 @@ int RunEval(const EvalOptions& o) {
                         {"split", split_name},
                         {"scored", o.shapes},
                         {"maps", PointMapSourceName(build.maps)},
-                        {"matmul_precision", nn::MatmulPrecisionName(o.matmul_precision)},
+                        {"matmul_precision", scored_precision},
                         {"metric", "squared error on [-1,1] category-box-normalised meshes (uniform scale)"},
                         {"mse_sum_per_shape", model_all.Json()["mse_sum_per_shape"]},
                         {"mse_per_vertex", model_all.Json()["mse_per_vertex"]},
@@ -209,7 +221,10 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"gt", "axiomatic"}));
   cmd->add_option("--dump", o->dump_dir, "write input, reconstruction and truth meshes per shape here");
   cmd->add_option("--limit", o->limit, "score only the first N shapes")->check(CLI::Range(0, 1000000));
-  AddMatmulPrecisionOption(cmd, &o->matmul_precision);
+  cmd->add_option("--matmul-precision", o->matmul_precision,
+                  "precision of the network's products: model (default: the one it was trained in, as the server "
+                  "serves it; float32 where this CPU only emulates bfloat16), float32 or bfloat16")
+      ->check(CLI::IsMember({"model", "float32", "bfloat16"}));
   cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default 1; 0: all cores)")
       ->check(CLI::Range(0, 256));
   cmd->add_flag("--json", o->json, "print a JSON report");

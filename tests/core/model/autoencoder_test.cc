@@ -27,6 +27,7 @@
 #include "core/model/linear_codec_model.h"
 #include "core/service/model_trainer.h"
 #include "core/store/model_store.h"
+#include "core/nn/matmul_precision.h"
 #include "core/nn/operator_tensors.h"
 #include "tests/testing/scratch_dir.h"
 
@@ -387,6 +388,99 @@ TEST_F(AutoencoderTest, ModelDirectoryReloadsAndDecodesTheSame) {
   absl::StatusOr<std::shared_ptr<const StoredModel>> corrupt = LoadModelDirectory(out.Sub("model"));
   ASSERT_FALSE(corrupt.ok());
   EXPECT_THAT(std::string(corrupt.status().message()), HasSubstr("weights.bin"));
+}
+
+TEST_F(AutoencoderTest, InferencePrecisionIsTheModelsOwn) {
+  std::shared_ptr<AutoencoderModel> model = Fresh();
+  ASSERT_TRUE(TrainAutoencoder(*model, *examples_, FewEpochs(1)).ok());
+  const AutoencoderExample& e = examples_->front();
+  EXPECT_FALSE(model->inference_precision().has_value());
+  Eigen::MatrixXd z_scoped_bf16;
+  VertexMatrix xyz_scoped_bf16;
+  {
+    const nn::ScopedMatmulPrecision scope(nn::MatmulPrecision::kBFloat16);
+    z_scoped_bf16 = model->Encode(*e.ops, e.Ytilde, e.xyz).value();
+    xyz_scoped_bf16 = model->Decode(e.template_index, z_scoped_bf16).value();
+  }
+  const Eigen::MatrixXd z_float32 = model->Encode(*e.ops, e.Ytilde, e.xyz).value();
+  ASSERT_NE(z_scoped_bf16, z_float32);  // the thread's precision applies while none is set
+
+  // Set on the model, it wins over the calling thread's: the same numbers as under a bfloat16 scope ...
+  model->SetInferencePrecision(nn::MatmulPrecision::kBFloat16);
+  EXPECT_EQ(model->inference_precision(), nn::MatmulPrecision::kBFloat16);
+  EXPECT_EQ(model->Encode(*e.ops, e.Ytilde, e.xyz).value(), z_scoped_bf16);
+  EXPECT_EQ(model->Decode(e.template_index, z_scoped_bf16).value(), xyz_scoped_bf16);
+  EXPECT_EQ(nn::CurrentMatmulPrecision(), nn::MatmulPrecision::kFloat32);  // ... and the thread's is restored
+  // ... and a float32 model stays float32 inside a bfloat16 scope.
+  model->SetInferencePrecision(nn::MatmulPrecision::kFloat32);
+  const nn::ScopedMatmulPrecision scope(nn::MatmulPrecision::kBFloat16);
+  EXPECT_EQ(model->Encode(*e.ops, e.Ytilde, e.xyz).value(), z_float32);
+}
+
+TEST_F(AutoencoderTest, StoredModelIsServedInItsTrainingPrecision) {
+  testing::ScratchDir out("autoencoder_precision");
+  ModelTrainingSpec spec;
+  spec.kind = kAutoencoderKind;
+  spec.autoencoder = SmallConfig();
+  spec.training = FewEpochs(1);
+  spec.training.matmul_precision = nn::MatmulPrecision::kBFloat16;
+  spec.build = *build_;
+  absl::StatusOr<Dataset> dataset = LoadDataset(dir_->Sub("data"));
+  ASSERT_TRUE(dataset.ok());
+  absl::StatusOr<TrainedModel> trained = TrainModel(*dataset, spec, *cache_);
+  ASSERT_TRUE(trained.ok()) << trained.status();
+  trained->manifest.name = "tiny";
+  trained->manifest.version = 1;
+  ASSERT_TRUE(WriteModelDirectory(out.Sub("model"), trained->manifest, trained->basis, trained->FileWriter()).ok());
+  absl::StatusOr<std::shared_ptr<const StoredModel>> loaded = LoadModelDirectory(out.Sub("model"));
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  EXPECT_EQ(TrainedMatmulPrecision((*loaded)->manifest).value(), nn::MatmulPrecision::kBFloat16);
+
+  // Unforced, the codec multiplies as it was trained (float32 on a CPU that would only emulate bfloat16).
+  const nn::MatmulPrecision expected =
+      nn::CpuHasNativeBFloat16() ? nn::MatmulPrecision::kBFloat16 : nn::MatmulPrecision::kFloat32;
+  EXPECT_EQ(ServingMatmulPrecision(nn::MatmulPrecision::kBFloat16), expected);
+  EXPECT_EQ(ServingMatmulPrecision(nn::MatmulPrecision::kFloat32), nn::MatmulPrecision::kFloat32);
+  absl::StatusOr<std::shared_ptr<const LatentCodec>> served = LoadLatentCodec(**loaded);
+  ASSERT_TRUE(served.ok()) << served.status();
+  const auto* served_model = dynamic_cast<const AutoencoderModel*>(served->get());
+  ASSERT_NE(served_model, nullptr);
+  EXPECT_EQ(served_model->inference_precision(), expected);
+  // Forced, every model takes the one asked for.
+  absl::StatusOr<std::shared_ptr<const LatentCodec>> forced =
+      LoadLatentCodec(**loaded, CodecLoadOptions{nn::MatmulPrecision::kFloat32});
+  ASSERT_TRUE(forced.ok()) << forced.status();
+  EXPECT_EQ(dynamic_cast<const AutoencoderModel*>(forced->get())->inference_precision(), nn::MatmulPrecision::kFloat32);
+  const AutoencoderExample& e = examples_->front();
+  const Eigen::MatrixXd z_served = (*served)->Encode(*e.ops, e.Ytilde, e.xyz).value();
+  const Eigen::MatrixXd z_float32 = (*forced)->Encode(*e.ops, e.Ytilde, e.xyz).value();
+  if (expected == nn::MatmulPrecision::kBFloat16) {
+    EXPECT_NE(z_served, z_float32);
+    EXPECT_LT((z_served - z_float32).norm(), 0.05 * z_float32.norm());
+  } else {
+    EXPECT_EQ(z_served, z_float32);
+  }
+
+  // Manifests without the option are float32; a value that is no precision is refused, naming the field.
+  ModelManifest manifest = (*loaded)->manifest;
+  manifest.training_json = "";
+  EXPECT_EQ(TrainedMatmulPrecision(manifest).value(), nn::MatmulPrecision::kFloat32);
+  manifest.training_json = R"({"options": {"epochs": 1}})";
+  EXPECT_EQ(TrainedMatmulPrecision(manifest).value(), nn::MatmulPrecision::kFloat32);
+  for (const char* bad : {R"({"options": {"matmul_precision": "half"}})", R"({"options": {"matmul_precision": 16}})",
+                          "[1, 2]"}) {
+    manifest.training_json = bad;
+    absl::StatusOr<nn::MatmulPrecision> refused = TrainedMatmulPrecision(manifest);
+    ASSERT_FALSE(refused.ok()) << bad;
+    EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_THAT(std::string(refused.status().message()), HasSubstr("training")) << bad;
+  }
+  StoredModel bad_stored = **loaded;
+  bad_stored.manifest.training_json = R"({"options": {"matmul_precision": "half"}})";
+  absl::StatusOr<std::shared_ptr<const LatentCodec>> refused = LoadLatentCodec(bad_stored);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_THAT(std::string(refused.status().message()), HasSubstr("matmul_precision"));
+  EXPECT_TRUE(LoadLatentCodec(bad_stored, CodecLoadOptions{nn::MatmulPrecision::kFloat32}).ok());  // not read when forced
 }
 
 TEST_F(AutoencoderTest, ResumedTrainingRepeatsTheStraightRun) {

@@ -15,6 +15,7 @@
 #include "core/data/synthetic_collection.h"
 #include "core/mesh/normalization.h"
 #include "core/mesh/primitives.h"
+#include "core/nn/matmul_precision.h"
 #include "core/service/latent_service.h"
 #include "core/service/training_jobs.h"
 #include "tests/testing/scratch_dir.h"
@@ -392,6 +393,34 @@ TEST_F(AutoencoderJobsTest, TrainsPublishesAndServesASpectralAutoencoder) {
   EXPECT_TRUE(nlohmann::json::parse(model->manifest.metrics_json).contains("final_training_loss"));
   EXPECT_EQ(nlohmann::json::parse(model->manifest.training_json).at("epochs_run"), 2);
   ExpectServes("ae", kK2, kFeatures);
+}
+
+TEST_F(AutoencoderJobsTest, AModelTrainedInBFloat16IsServedInBFloat16) {
+  TrainSpec spec = AutoencoderSpec("ae-bf16");
+  spec.training.matmul_precision = nn::MatmulPrecision::kBFloat16;
+  const Watched w = Watch(jobs_->Start(spec).value().id);
+  ASSERT_EQ(w.last.state, OperationState::kSucceeded) << w.last.error;
+  const Dataset dataset = LoadDataset(*data_dir_).value();
+  const DatasetCategory& category = dataset.categories.front();
+  const TriMesh mesh = LoadShapeMesh(dataset, category.template_shape).value();
+  // The shared service serves each model in its training precision; this one forces float32 on every model.
+  LatentServiceOptions forced;
+  forced.matmul_precision = nn::MatmulPrecision::kFloat32;
+  const LatentService float32_service(store_, cache_, forced);
+  const Eigen::MatrixXd served = service_->Encode("ae-bf16", 0, mesh, category.name, nullptr).value().code.values;
+  const Eigen::MatrixXd float32 = float32_service.Encode("ae-bf16", 0, mesh, category.name, nullptr).value().code.values;
+  if (nn::CpuHasNativeBFloat16()) {
+    EXPECT_NE(served, float32);
+    EXPECT_LT((served - float32).norm(), 0.05 * float32.norm());
+  } else {
+    EXPECT_EQ(served, float32);  // bfloat16 would only be emulated here: float32 serves it
+  }
+  // The float32 model of the same data stays float32 whatever the thread's precision.
+  const Watched plain = Watch(jobs_->Start(AutoencoderSpec("ae-f32")).value().id);
+  ASSERT_EQ(plain.last.state, OperationState::kSucceeded) << plain.last.error;
+  const nn::ScopedMatmulPrecision scope(nn::MatmulPrecision::kBFloat16);
+  EXPECT_EQ(service_->Encode("ae-f32", 0, mesh, category.name, nullptr).value().code.values,
+            float32_service.Encode("ae-f32", 0, mesh, category.name, nullptr).value().code.values);
 }
 
 TEST_F(AutoencoderJobsTest, GlobalPoolingGivesAOneRowCode) {

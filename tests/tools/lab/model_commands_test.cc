@@ -162,6 +162,24 @@ TEST_F(ModelCommandsTest, ResumeContinuesFromTheCheckpoint) {
   const Json e = Parse(eval);
   EXPECT_EQ(e["matmul_precision"], "bfloat16");
   EXPECT_GT(e["mse_sum_per_shape"].get<double>(), 0);
+
+  // Unforced, eval scores a model as the server serves it: in the precision it was trained in (here the resumed
+  // run's bfloat16, or float32 on a CPU that only emulates bfloat16), a float32 model in float32.
+  const RunResult as_served = Run("eval --model " + Sub("resume") + " --dataset " + Data() + " --json");
+  ASSERT_EQ(as_served.exit_code, 0) << as_served.errors;
+  const Json d = Parse(as_served);
+  const std::string precision = d["matmul_precision"];
+  if (precision == "bfloat16") {
+    EXPECT_EQ(d["mse_sum_per_shape"], e["mse_sum_per_shape"]);
+  } else {
+    EXPECT_EQ(precision, "float32");
+  }
+  const RunResult float32_model = Run("eval --model " + Sub("ae") + " --dataset " + Data() + " --json");
+  ASSERT_EQ(float32_model.exit_code, 0) << float32_model.errors;
+  EXPECT_EQ(Parse(float32_model)["matmul_precision"], "float32");
+  const RunResult refused = Run("eval --model " + Sub("resume") + " --dataset " + Data() + " --matmul-precision half");
+  EXPECT_NE(refused.exit_code, 0);
+  EXPECT_NE(refused.errors.find("--matmul-precision"), std::string::npos) << refused.errors;
 }
 
 TEST_F(ModelCommandsTest, GlobalPoolingAndLinearKinds) {
