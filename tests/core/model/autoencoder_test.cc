@@ -18,6 +18,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "core/common/status_macros.h"
 #include "core/data/dataset.h"
 #include "core/data/synthetic_collection.h"
 #include "core/model/autoencoder_examples.h"
@@ -99,6 +100,23 @@ class AutoencoderTest : public ::testing::Test {
     absl::StatusOr<std::shared_ptr<AutoencoderModel>> model = AutoencoderModel::Create(*basis_, config);
     EXPECT_TRUE(model.ok()) << model.status();
     return *model;
+  }
+  // A one-epoch model of the fixture's data made by the trainer (as `meshae-lab train` makes one), named tiny,
+  // version 1, written as the model directory `dir`.
+  static absl::StatusOr<TrainedModel> TrainAndWrite(const std::string& dir,
+                                                    nn::MatmulPrecision precision = nn::MatmulPrecision::kFloat32) {
+    ModelTrainingSpec spec;
+    spec.kind = kAutoencoderKind;
+    spec.autoencoder = SmallConfig();
+    spec.training = FewEpochs(1);
+    spec.training.matmul_precision = precision;
+    spec.build = *build_;
+    MESHAE_ASSIGN_OR_RETURN(const Dataset dataset, LoadDataset(dir_->Sub("data")));
+    MESHAE_ASSIGN_OR_RETURN(TrainedModel trained, TrainModel(dataset, spec, *cache_));
+    trained.manifest.name = "tiny";
+    trained.manifest.version = 1;
+    MESHAE_RETURN_IF_ERROR(WriteModelDirectory(dir, trained.manifest, trained.basis, trained.FileWriter()).status());
+    return trained;
   }
   // The message a fresh model's training fails with under `options` (empty when it trains).
   static std::string TrainingError(const AutoencoderTrainingOptions& options) {
@@ -349,20 +367,8 @@ TEST_F(AutoencoderTest, WeightsReloadBitForBit) {
 
 TEST_F(AutoencoderTest, ModelDirectoryReloadsAndDecodesTheSame) {
   testing::ScratchDir out("autoencoder_dir");
-  ModelTrainingSpec spec;
-  spec.kind = kAutoencoderKind;
-  spec.autoencoder = SmallConfig();
-  spec.training = FewEpochs(1);
-  spec.build = *build_;
-  absl::StatusOr<Dataset> dataset = LoadDataset(dir_->Sub("data"));
-  ASSERT_TRUE(dataset.ok());
-  absl::StatusOr<TrainedModel> trained = TrainModel(*dataset, spec, *cache_);
+  absl::StatusOr<TrainedModel> trained = TrainAndWrite(out.Sub("model"));
   ASSERT_TRUE(trained.ok()) << trained.status();
-  trained->manifest.name = "tiny";
-  trained->manifest.version = 1;
-  absl::StatusOr<std::shared_ptr<const StoredModel>> written =
-      WriteModelDirectory(out.Sub("model"), trained->manifest, trained->basis, trained->FileWriter());
-  ASSERT_TRUE(written.ok()) << written.status();
   EXPECT_TRUE(fs::exists(out.Sub("model/weights.bin")));
   EXPECT_TRUE(fs::exists(out.Sub("model/basis/manifest.json")));
   absl::StatusOr<std::shared_ptr<const StoredModel>> loaded = LoadModelDirectory(out.Sub("model"));
@@ -419,19 +425,7 @@ TEST_F(AutoencoderTest, InferencePrecisionIsTheModelsOwn) {
 
 TEST_F(AutoencoderTest, StoredModelIsServedInItsTrainingPrecision) {
   testing::ScratchDir out("autoencoder_precision");
-  ModelTrainingSpec spec;
-  spec.kind = kAutoencoderKind;
-  spec.autoencoder = SmallConfig();
-  spec.training = FewEpochs(1);
-  spec.training.matmul_precision = nn::MatmulPrecision::kBFloat16;
-  spec.build = *build_;
-  absl::StatusOr<Dataset> dataset = LoadDataset(dir_->Sub("data"));
-  ASSERT_TRUE(dataset.ok());
-  absl::StatusOr<TrainedModel> trained = TrainModel(*dataset, spec, *cache_);
-  ASSERT_TRUE(trained.ok()) << trained.status();
-  trained->manifest.name = "tiny";
-  trained->manifest.version = 1;
-  ASSERT_TRUE(WriteModelDirectory(out.Sub("model"), trained->manifest, trained->basis, trained->FileWriter()).ok());
+  ASSERT_TRUE(TrainAndWrite(out.Sub("model"), nn::MatmulPrecision::kBFloat16).ok());
   absl::StatusOr<std::shared_ptr<const StoredModel>> loaded = LoadModelDirectory(out.Sub("model"));
   ASSERT_TRUE(loaded.ok()) << loaded.status();
   EXPECT_EQ(TrainedMatmulPrecision((*loaded)->manifest).value(), nn::MatmulPrecision::kBFloat16);
