@@ -143,6 +143,7 @@ ModelInfoData FromProto(const pb::ModelInfo& m) {
   out.training_json = m.training_json();
   out.metrics_json = m.metrics_json();
   out.created_utc = m.created_utc();
+  out.arithmetic = m.arithmetic();
   return out;
 }
 

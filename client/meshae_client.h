@@ -176,6 +176,7 @@ struct ModelInfoData {
   std::string training_json;
   std::string metrics_json;
   std::string created_utc;
+  std::string arithmetic;  // "double" | "float32" | "bfloat16": what the server serves it in
 };
 
 // TrainRequest.autoencoder: 0 / empty / unset is the server's default (DESIGN.md section 7).

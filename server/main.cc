@@ -32,9 +32,11 @@
 #include <spdlog/spdlog.h>
 
 #include "core/common/blas_runtime.h"
+#include "core/common/memory_reuse.h"
 #include "core/nn/matmul_precision.h"
 #include "core/nn/torch_runtime.h"
 #include "core/service/latent_service.h"
+#include "core/service/model_trainer.h"
 #include "core/service/training_jobs.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
@@ -141,15 +143,13 @@ int Run(const ServerConfig& config) {
   meshae::nn::ConfigureTorchThreads(torch_threads);
   meshae::nn::LogTorchRuntime();
   // Each model's products: its training precision ("model"), or one precision for all.
-  std::optional<meshae::nn::MatmulPrecision> inference_precision;
-  if (config.matmul_precision != "model") {
-    absl::StatusOr<meshae::nn::MatmulPrecision> precision = meshae::nn::ParseMatmulPrecision(config.matmul_precision);
-    if (!precision.ok()) {
-      spdlog::error("--matmul-precision: {} (or model)", precision.status().ToString());
-      return 1;
-    }
-    meshae::nn::SetDefaultMatmulPrecision(*precision);  // warns when bfloat16 is emulated on this CPU
-    inference_precision = *precision;
+  absl::StatusOr<meshae::CodecLoadOptions> codec_load = meshae::ParseCodecLoadPrecision(config.matmul_precision);
+  if (!codec_load.ok()) {
+    spdlog::error("--matmul-precision: {}", codec_load.status().ToString());
+    return 1;
+  }
+  if (codec_load->matmul_precision) {
+    meshae::nn::SetDefaultMatmulPrecision(*codec_load->matmul_precision);  // warns when bfloat16 is emulated
     spdlog::info("matmul precision of inference: {} for every model", config.matmul_precision);
   } else {
     spdlog::info("matmul precision of inference: each model's training precision ({})",
@@ -161,7 +161,7 @@ int Run(const ServerConfig& config) {
   cache_options.max_memory_bytes = static_cast<size_t>(config.cache_bytes);
   meshae::OperatorCache cache(cache_options);
   meshae::LatentServiceOptions latent_options;
-  latent_options.matmul_precision = inference_precision;
+  latent_options.matmul_precision = codec_load->matmul_precision;
   latent_options.validation.inspect.limits = {config.max_vertices, config.max_faces};
   meshae::LatentService latent(store.get(), &cache, latent_options);
   meshae::TrainingJobs jobs(store.get(), &cache);
@@ -271,6 +271,7 @@ int Run(const ServerConfig& config) {
 int main(int argc, char** argv) {
   // Before anything else: may re-execute the server with OpenBLAS's right kernels (core/common/blas_runtime.h).
   meshae::EnsureFastMathRuntime(argc, argv);
+  meshae::ConfigureMemoryReuse();  // Encode, Decode and Train reallocate the same large buffers call after call
   ServerConfig config;
   CLI::App app{"meshae-server: encode meshes into a shared latent space over gRPC"};
   app.add_option("--listen", config.listen, "HOST:PORT to listen on (port 0: any free port)")->required();

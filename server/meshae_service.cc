@@ -759,7 +759,8 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::ListModels(grpc::CallbackServerCont
   grpc::Status status = auth_.Check(*context);
   if (status.ok()) {
     for (const auto& model : store_->List()) {
-      ModelInfoToProto(*model, store_->Versions(model->manifest.name), response->add_models());
+      ModelInfoToProto(*model, store_->Versions(model->manifest.name), latent_->ServedArithmeticOf(*model),
+                       response->add_models());
     }
   }
   FinishUnary(reactor, log, status);
@@ -775,7 +776,9 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::GetModel(grpc::CallbackServerContex
     absl::Status check = CheckModelPresent(*request);
     if (check.ok()) {
       auto model = store_->Get(request->name(), request->version());
-      if (model.ok()) ModelInfoToProto(**model, store_->Versions(request->name()), response);
+      if (model.ok()) {
+        ModelInfoToProto(**model, store_->Versions(request->name()), latent_->ServedArithmeticOf(**model), response);
+      }
       check = model.status();
     }
     status = ToGrpcStatus(check);

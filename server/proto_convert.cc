@@ -250,7 +250,8 @@ void OperationToProto(const OperationStatus& status, pb::Operation* out) {
   out->set_epochs(status.epochs);
 }
 
-void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& versions, pb::ModelInfo* out) {
+void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& versions, std::string_view arithmetic,
+                      pb::ModelInfo* out) {
   const ModelManifest& m = model.manifest;
   out->set_name(m.name);
   out->set_version(m.version);
@@ -284,6 +285,7 @@ void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& vers
   out->set_training_json(m.training_json);
   out->set_metrics_json(m.metrics_json);
   out->set_created_utc(m.created_utc);
+  out->set_arithmetic(std::string(arithmetic));
 }
 
 }  // namespace meshae::server

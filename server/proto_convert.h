@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -72,6 +73,8 @@ void OperationToProto(const OperationStatus& status, meshae::v1::Operation* out)
 
 // `versions`: every served version of the model (ModelStore::Versions). The latent shape is the manifest config's
 // latent_rows / latent_cols when it has them (what the codec produces), else k2 x 3 for a linear model.
-void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& versions, meshae::v1::ModelInfo* out);
+// `arithmetic`: what this server serves the model in (ServedArithmetic), empty when it cannot.
+void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& versions, std::string_view arithmetic,
+                      meshae::v1::ModelInfo* out);
 
 }  // namespace meshae::server

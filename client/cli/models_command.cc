@@ -1,5 +1,5 @@
-// meshae models [--json]: the served models (ListModels), as a table (kind, latent shape, templates, metrics) or
-// as JSON.
+// meshae models [--json]: the served models (ListModels), as a table (kind, latent shape, arithmetic, templates,
+// metrics) or as JSON.
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -35,7 +35,8 @@ nlohmann::json ModelJson(const ModelInfoData& m) {
           {"config", EmbeddedJson(m.config_json)},
           {"training", EmbeddedJson(m.training_json)},
           {"metrics", EmbeddedJson(m.metrics_json)},
-          {"created_utc", m.created_utc}};
+          {"created_utc", m.created_utc},
+          {"arithmetic", m.arithmetic}};
 }
 
 // "key=value ..." of the metrics' numbers, for the table.
@@ -87,17 +88,18 @@ void RegisterModelsCommand(CLI::App& app, const GlobalOptions& global, int& exit
       std::printf("no models\n");
       return;
     }
-    std::printf("%-24s %8s %-12s %-12s %-8s %-21s %-32s %s\n", "NAME", "VERSION", "VERSIONS", "KIND", "LATENT",
-                "CREATED", "TEMPLATES", "METRICS");
+    std::printf("%-24s %8s %-12s %-12s %-8s %-10s %-21s %-32s %s\n", "NAME", "VERSION", "VERSIONS", "KIND",
+                "LATENT", "ARITHMETIC", "CREATED", "TEMPLATES", "METRICS");
     for (const ModelInfoData& m : *models) {
       std::vector<std::string> categories;
       for (const TemplateInfoData& t : m.templates) {
         categories.push_back(t.category + "(" + std::to_string(t.vertices) + "v)");
       }
       const std::string latent = std::to_string(m.latent_rows) + "x" + std::to_string(m.latent_cols);
-      std::printf("%-24s %8lld %-12s %-12s %-8s %-21s %-32s %s\n", m.name.c_str(),
+      std::printf("%-24s %8lld %-12s %-12s %-8s %-10s %-21s %-32s %s\n", m.name.c_str(),
                   static_cast<long long>(m.version), absl::StrJoin(m.versions, ",").c_str(), m.kind.c_str(),
-                  latent.c_str(), m.created_utc.c_str(), absl::StrJoin(categories, " ").c_str(),
+                  latent.c_str(), m.arithmetic.empty() ? "-" : m.arithmetic.c_str(), m.created_utc.c_str(),
+                  absl::StrJoin(categories, " ").c_str(),
                   MetricsSummary(m.metrics_json).c_str());
     }
   });

@@ -176,6 +176,10 @@ std::optional<nn::MatmulPrecision> AutoencoderModel::inference_precision() const
   return impl_->inference_precision;
 }
 
+std::string AutoencoderModel::arithmetic() const {
+  return std::string(nn::MatmulPrecisionName(impl_->inference_precision.value_or(nn::CurrentMatmulPrecision())));
+}
+
 absl::StatusOr<Eigen::MatrixXd> AutoencoderModel::Encode(const MeshOperators& shape_ops,
                                                          const Eigen::MatrixXd& Ytilde_s,
                                                          const VertexMatrix& normalized_xyz) const {

@@ -62,6 +62,8 @@ class AutoencoderModel : public LatentCodec {
   absl::StatusOr<Eigen::MatrixXd> Encode(const MeshOperators& shape_ops, const Eigen::MatrixXd& Ytilde_s,
                                          const VertexMatrix& normalized_xyz) const override;
   absl::StatusOr<VertexMatrix> Decode(int template_index, const Eigen::MatrixXd& z) const override;
+  // Its products' precision: inference_precision(), else the calling thread's.
+  std::string arithmetic() const override;
 
   const AutoencoderConfig& config() const;
   int64_t parameter_count() const;

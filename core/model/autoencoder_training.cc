@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <numeric>
 #include <random>
 
@@ -12,6 +13,7 @@
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
 #include "core/model/autoencoder_model_internal.h"
+#include "core/nn/reconstruction_loss.h"
 #include "core/nn/torch_runtime.h"
 #include "core/nn/weight_average.h"
 
@@ -67,29 +69,6 @@ absl::StatusOr<std::vector<ExampleTensors>> ToTensors(const AutoencoderModel& mo
 }
 
 // L1 + lambda L2 (see the header). `generator` draws the L2 subset when the template is larger than the cap.
-torch::Tensor Loss(const torch::Tensor& predicted, const torch::Tensor& target, double distance_weight,
-                   int max_vertices, std::mt19937_64* generator) {
-  torch::Tensor loss = (predicted - target).pow(2).sum(1).mean();
-  if (distance_weight > 0) {
-    const int64_t n = target.size(0);
-    torch::Tensor p = predicted, t = target;
-    if (n > max_vertices) {
-      std::vector<int64_t> all(n);
-      std::iota(all.begin(), all.end(), 0);
-      if (generator != nullptr) {
-        std::shuffle(all.begin(), all.end(), *generator);
-      }
-      all.resize(max_vertices);
-      const torch::Tensor subset = torch::tensor(all, torch::kInt64);
-      p = predicted.index_select(0, subset);  // the SAME subset for both distance matrices
-      t = target.index_select(0, subset);
-    }
-    const torch::Tensor d_true = torch::cdist(t, t), d_pred = torch::cdist(p, p);
-    loss = loss + distance_weight * (d_true - d_pred).pow(2).mean();
-  }
-  return loss;
-}
-
 double LearningRate(const AutoencoderTrainingOptions& o, int epoch) {
   if (o.lr_step_epochs <= 0) return o.learning_rate;
   return o.learning_rate * std::pow(o.lr_gamma, (epoch - 1) / o.lr_step_epochs);
@@ -201,7 +180,8 @@ absl::StatusOr<double> AutoencoderLoss(const AutoencoderModel& model, const Auto
   const ExampleTensors& t = tensors.front();
   const torch::Tensor z = impl.network->Encode(t.xyz, t.ops, t.pool);
   const torch::Tensor predicted = impl.network->Decode(z, impl.templates[t.template_index]);
-  return Loss(predicted, t.target, distance_loss_weight, std::numeric_limits<int>::max(), nullptr).item<double>();
+  return nn::ReconstructionLoss(predicted, t.target, distance_loss_weight, std::numeric_limits<int>::max(), nullptr)
+      .item<double>();
 }
 
 absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
@@ -277,8 +257,8 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
         }
         const torch::Tensor z = network->Encode(xyz, t.ops, t.pool);
         const torch::Tensor predicted = network->Decode(z, impl.templates[t.template_index]);
-        const torch::Tensor loss = Loss(predicted, target, options.distance_loss_weight,
-                                        options.distance_loss_max_vertices, &generator);
+        const torch::Tensor loss = nn::ReconstructionLoss(predicted, target, options.distance_loss_weight,
+                                                          options.distance_loss_max_vertices, &generator);
         loss.backward();
         optimizer.step();
         if (average) average->Update();

@@ -5,6 +5,7 @@
 // Implementations are immutable after construction and safe to call from several threads.
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -28,6 +29,10 @@ class LatentCodec {
   // The eigenpairs a learned encoder runs DiffusionNet with (the input then also needs gradient operators);
   // 0 for an encoder that only pools (the linear codec).
   virtual int encoder_k_eig() const { return 0; }
+
+  // The arithmetic Encode and Decode run in, for reports and ListModels: "double" (the linear codec) or the
+  // precision of a network's products ("float32", "bfloat16").
+  virtual std::string arithmetic() const = 0;
 
   // InvalidArgument for coordinates whose row count differs from the operators' or a basis of the wrong shape.
   virtual absl::StatusOr<Eigen::MatrixXd> Encode(const MeshOperators& shape_ops, const Eigen::MatrixXd& Ytilde_s,

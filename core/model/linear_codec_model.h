@@ -43,6 +43,7 @@ class LinearCodecModel : public LatentCodec {
   // Area-normalised xyz on template `template_index`'s vertices. OutOfRange for a bad index; InvalidArgument for
   // a z that is not k2 by 3 or not finite.
   absl::StatusOr<VertexMatrix> Decode(int template_index, const Eigen::MatrixXd& z) const override;
+  std::string arithmetic() const override { return "double"; }
 
  private:
   LinearCodecModel() = default;

@@ -30,6 +30,12 @@ absl::StatusOr<int> TemplateByCategory(const SavedBasis& basis, const std::strin
 LatentService::LatentService(ModelStore* store, OperatorCache* cache, LatentServiceOptions options)
     : store_(store), cache_(cache), options_(std::move(options)) {}
 
+std::string LatentService::ServedArithmeticOf(const StoredModel& stored) const {
+  absl::StatusOr<std::string> arithmetic =
+      ServedArithmetic(stored.manifest, CodecLoadOptions{options_.matmul_precision});
+  return arithmetic.ok() ? *arithmetic : std::string();
+}
+
 absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::string& model, int64_t version) const {
   if (model.empty()) return absl::InvalidArgumentError("no model named in the request");
   MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const StoredModel> stored, store_->Get(model, version));
@@ -45,10 +51,8 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
   // Any kind the trainer makes (linear codec, autoencoder); FailedPrecondition for kinds this build cannot serve.
   MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const LatentCodec> codec,
                           LoadLatentCodec(*stored, CodecLoadOptions{options_.matmul_precision}));
-  if (const auto* autoencoder = dynamic_cast<const AutoencoderModel*>(codec.get()); autoencoder != nullptr) {
-    spdlog::info("model {} version {}: {} products", stored->manifest.name, stored->manifest.version,
-                 nn::MatmulPrecisionName(autoencoder->inference_precision().value_or(nn::CurrentMatmulPrecision())));
-  }
+  spdlog::info("model {} version {}: {} arithmetic", stored->manifest.name, stored->manifest.version,
+               codec->arithmetic());
   auto sides = std::make_shared<std::vector<MatchSide>>();
   for (const BasisTemplate& t : stored->basis->templates) {
     absl::StatusOr<MatchSide> side = PrepareMatchSide(t.mesh, t.operators, options_.match);

@@ -126,6 +126,10 @@ class LatentService {
   };
   absl::StatusOr<ServedModel> Resolve(const std::string& model, int64_t version) const;
 
+  // What Encode and Decode serve `stored` in under this service's options, without loading it (ServedArithmetic:
+  // "double", "float32" or "bfloat16"); empty when it cannot be served (its Resolve says why).
+  std::string ServedArithmeticOf(const StoredModel& stored) const;
+
   ModelStore& store() const { return *store_; }
   const LatentServiceOptions& options() const { return options_; }
 

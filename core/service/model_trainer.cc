@@ -138,6 +138,18 @@ absl::StatusOr<TrainedModel> TrainModel(const Dataset& dataset, const ModelTrain
   return out;
 }
 
+absl::StatusOr<CodecLoadOptions> ParseCodecLoadPrecision(std::string_view choice) {
+  CodecLoadOptions options;
+  if (choice == "model") return options;
+  absl::StatusOr<nn::MatmulPrecision> forced = nn::ParseMatmulPrecision(choice);
+  if (!forced.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("precision '", std::string(choice),
+                                                   "' is none of model, float32, bfloat16"));
+  }
+  options.matmul_precision = *forced;
+  return options;
+}
+
 nn::MatmulPrecision ServingMatmulPrecision(nn::MatmulPrecision training_precision) {
   if (training_precision == nn::MatmulPrecision::kBFloat16 && !nn::CpuHasNativeBFloat16()) {
     return nn::MatmulPrecision::kFloat32;
@@ -163,6 +175,31 @@ absl::StatusOr<nn::MatmulPrecision> TrainedMatmulPrecision(const ModelManifest& 
   return *parsed;
 }
 
+namespace {
+
+// The precision an autoencoder with this manifest is served in under `options`.
+absl::StatusOr<nn::MatmulPrecision> ServedMatmulPrecision(const ModelManifest& manifest,
+                                                          const CodecLoadOptions& options) {
+  if (options.matmul_precision) return *options.matmul_precision;
+  MESHAE_ASSIGN_OR_RETURN(nn::MatmulPrecision trained, TrainedMatmulPrecision(manifest));
+  return ServingMatmulPrecision(trained);
+}
+
+absl::Status UnservableKind(const ModelManifest& manifest) {
+  return absl::FailedPreconditionError(absl::StrCat("model ", manifest.name, " version ", manifest.version,
+                                                    " is of kind '", manifest.kind,
+                                                    "', which this server cannot serve"));
+}
+
+}  // namespace
+
+absl::StatusOr<std::string> ServedArithmetic(const ModelManifest& manifest, const CodecLoadOptions& options) {
+  if (manifest.kind == kLinearKind) return std::string("double");
+  if (manifest.kind != kAutoencoderKind) return UnservableKind(manifest);
+  MESHAE_ASSIGN_OR_RETURN(nn::MatmulPrecision precision, ServedMatmulPrecision(manifest, options));
+  return std::string(nn::MatmulPrecisionName(precision));
+}
+
 absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadLatentCodec(const StoredModel& stored,
                                                                    const CodecLoadOptions& options) {
   const Json config = Json::parse(stored.manifest.config_json, nullptr, /*allow_exceptions=*/false);
@@ -186,20 +223,12 @@ absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadLatentCodec(const StoredM
     absl::StatusOr<std::string> bytes = ReadFileToString(path, int64_t{4} << 30);
     if (!bytes.ok()) return Annotate(bytes.status(), path);
     if (absl::Status s = (*model)->LoadWeights(*bytes); !s.ok()) return Annotate(s, path);
-    nn::MatmulPrecision precision = nn::MatmulPrecision::kFloat32;
-    if (options.matmul_precision) {
-      precision = *options.matmul_precision;
-    } else {
-      absl::StatusOr<nn::MatmulPrecision> trained = TrainedMatmulPrecision(stored.manifest);
-      if (!trained.ok()) return Annotate(trained.status(), stored.directory);
-      precision = ServingMatmulPrecision(*trained);
-    }
-    (*model)->SetInferencePrecision(precision);
+    absl::StatusOr<nn::MatmulPrecision> precision = ServedMatmulPrecision(stored.manifest, options);
+    if (!precision.ok()) return Annotate(precision.status(), stored.directory);
+    (*model)->SetInferencePrecision(*precision);
     return std::shared_ptr<const LatentCodec>(*std::move(model));
   }
-  return absl::FailedPreconditionError(absl::StrCat("model ", stored.manifest.name, " version ",
-                                                    stored.manifest.version, " is of kind '", stored.manifest.kind,
-                                                    "', which this server cannot serve"));
+  return UnservableKind(stored.manifest);
 }
 
 }  // namespace meshae

@@ -11,6 +11,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -73,6 +74,10 @@ struct CodecLoadOptions {
   std::optional<nn::MatmulPrecision> matmul_precision;
 };
 
+// A "--matmul-precision" style choice: "model" (each model in the precision it was trained in) leaves the options
+// unset; "float32" / "bfloat16" force that precision. InvalidArgument listing the choices otherwise.
+absl::StatusOr<CodecLoadOptions> ParseCodecLoadPrecision(std::string_view choice);
+
 // The precision a model trained in `training_precision` is served in when nothing forces one: the same, except
 // bfloat16 on a CPU that only emulates it (slower than float32 there), which gets float32.
 nn::MatmulPrecision ServingMatmulPrecision(nn::MatmulPrecision training_precision);
@@ -81,6 +86,11 @@ nn::MatmulPrecision ServingMatmulPrecision(nn::MatmulPrecision training_precisio
 // for linear codecs and models trained before the option existed). InvalidArgument naming the field when the
 // manifest's value is not a precision.
 absl::StatusOr<nn::MatmulPrecision> TrainedMatmulPrecision(const ModelManifest& manifest);
+
+// The arithmetic LoadLatentCodec(stored, options) serves the model in, without loading it (what its codec's
+// arithmetic() will say): "double" for a linear codec, the products' precision for an autoencoder.
+// FailedPrecondition for an unknown kind; InvalidArgument for a bad recorded precision.
+absl::StatusOr<std::string> ServedArithmetic(const ModelManifest& manifest, const CodecLoadOptions& options = {});
 
 // The codec that serves `stored`: the linear codec (config "detail") or the autoencoder (config + weights.bin,
 // its products in the precision `options` chooses). FailedPrecondition for an unknown kind; the errors of reading

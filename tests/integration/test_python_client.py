@@ -31,6 +31,7 @@ def main():
         info = s.GetModel(pb.ModelRef(name="m"), timeout=30)
         template_vertices = {t.category: t.vertices for t in info.templates}
         check(info.kind == "linear" and info.latent_rows == 10, "GetModel over Python: linear, 10 latent rows")
+        check(info.arithmetic == "double", f"GetModel over Python: a linear codec computes in double ({info.arithmetic!r})")
 
         for name in ("quadruped_003", "star_003"):
             # The same Draco file for both clients, so both send the same bytes.

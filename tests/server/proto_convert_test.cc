@@ -269,8 +269,9 @@ TEST(ProtoConvertTest, ModelInfoLatentShapeComesFromTheConfig) {
   model.manifest.config_json = R"({"k2": 6, "latent_rows": 1, "latent_cols": 4, "pooling": "global"})";
   model.manifest.metrics_json = R"({"final_training_loss": 0.5})";
   pb::ModelInfo info;
-  ModelInfoToProto(model, {1, 2}, &info);
+  ModelInfoToProto(model, {1, 2}, "bfloat16", &info);
   EXPECT_EQ(info.kind(), "autoencoder");
+  EXPECT_EQ(info.arithmetic(), "bfloat16");
   EXPECT_EQ(info.latent_rows(), 1);
   EXPECT_EQ(info.latent_cols(), 4);
   EXPECT_EQ(info.versions_size(), 2);
@@ -283,7 +284,8 @@ TEST(ProtoConvertTest, ModelInfoLatentShapeComesFromTheConfig) {
   model.manifest.kind = "linear";
   model.manifest.config_json = R"({"k1": 12, "k2": 10, "detail": "none"})";
   info.Clear();
-  ModelInfoToProto(model, {2}, &info);
+  ModelInfoToProto(model, {2}, "double", &info);
+  EXPECT_EQ(info.arithmetic(), "double");
   EXPECT_EQ(info.latent_rows(), 10);
   EXPECT_EQ(info.latent_cols(), 3);
 }

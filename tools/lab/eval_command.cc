@@ -77,23 +77,14 @@ absl::Status WriteDump(const std::string& dir, const std::string& name, const Tr
 int RunEval(const EvalOptions& o) {
   Stopwatch total;
   nn::ConfigureTorchThreads(o.torch_threads);
-  CodecLoadOptions load;  // "model": as the server serves it
-  if (o.matmul_precision != "model") {
-    absl::StatusOr<nn::MatmulPrecision> forced = nn::ParseMatmulPrecision(o.matmul_precision);
-    if (!forced.ok()) return Fail(forced.status(), "--matmul-precision");
-    nn::SetDefaultMatmulPrecision(*forced);  // warns when bfloat16 is emulated on this CPU
-    load.matmul_precision = *forced;
-  }
+  absl::StatusOr<CodecLoadOptions> load = ParseCodecLoadPrecision(o.matmul_precision);  // "model": as served
+  if (!load.ok()) return Fail(load.status(), "--matmul-precision");
+  if (load->matmul_precision) nn::SetDefaultMatmulPrecision(*load->matmul_precision);  // warns if emulated
   absl::StatusOr<std::shared_ptr<const StoredModel>> stored = LoadModelDirectory(o.model_dir);
   if (!stored.ok()) return Fail(stored.status(), o.model_dir);
-  absl::StatusOr<std::shared_ptr<const LatentCodec>> codec = LoadLatentCodec(**stored, load);
+  absl::StatusOr<std::shared_ptr<const LatentCodec>> codec = LoadLatentCodec(**stored, *load);
   if (!codec.ok()) return Fail(codec.status(), o.model_dir);
-  const auto* autoencoder = dynamic_cast<const AutoencoderModel*>(codec->get());
-  // What the products ran in: the autoencoder's own precision; a linear codec multiplies in double.
-  const std::string scored_precision =
-      autoencoder != nullptr ? std::string(nn::MatmulPrecisionName(
-                                   autoencoder->inference_precision().value_or(nn::CurrentMatmulPrecision())))
-                             : "double";
+  const std::string scored_precision = (*codec)->arithmetic();  // the autoencoder's products, or "double"
   absl::StatusOr<LinearCodecModel> linear = LinearCodecModel::Create((*stored)->basis, CodecDetail::kNone);
   if (!linear.ok()) return Fail(linear.status(), o.model_dir);
   const SavedBasis& basis = *(*stored)->basis;

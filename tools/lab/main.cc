@@ -4,10 +4,12 @@
 #include <spdlog/spdlog.h>
 
 #include "core/common/blas_runtime.h"
+#include "core/common/memory_reuse.h"
 #include "tools/lab/commands.h"
 
 int main(int argc, char** argv) {
   meshae::EnsureFastMathRuntime(argc, argv);
+  meshae::ConfigureMemoryReuse();  // training and benchmarks free and reallocate the same large tensors
   // Logs (e.g. the model store's) go to stderr: stdout carries the commands' results, often JSON.
   spdlog::set_default_logger(spdlog::stderr_color_mt("meshae-lab"));
   CLI::App app{"meshae-lab: offline tools for meshae (spectra, validation, conversion, synthetic data)"};

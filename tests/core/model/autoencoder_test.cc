@@ -440,6 +440,11 @@ TEST_F(AutoencoderTest, StoredModelIsServedInItsTrainingPrecision) {
   const auto* served_model = dynamic_cast<const AutoencoderModel*>(served->get());
   ASSERT_NE(served_model, nullptr);
   EXPECT_EQ(served_model->inference_precision(), expected);
+  // ServedArithmetic says so without loading it, as the codec does once loaded.
+  const std::string expected_name(nn::MatmulPrecisionName(expected));
+  EXPECT_EQ(ServedArithmetic((*loaded)->manifest).value(), expected_name);
+  EXPECT_EQ((*served)->arithmetic(), expected_name);
+  EXPECT_EQ(ServedArithmetic((*loaded)->manifest, CodecLoadOptions{nn::MatmulPrecision::kFloat32}).value(), "float32");
   // Forced, every model takes the one asked for.
   absl::StatusOr<std::shared_ptr<const LatentCodec>> forced =
       LoadLatentCodec(**loaded, CodecLoadOptions{nn::MatmulPrecision::kFloat32});
@@ -475,6 +480,25 @@ TEST_F(AutoencoderTest, StoredModelIsServedInItsTrainingPrecision) {
   ASSERT_FALSE(refused.ok());
   EXPECT_THAT(std::string(refused.status().message()), HasSubstr("matmul_precision"));
   EXPECT_TRUE(LoadLatentCodec(bad_stored, CodecLoadOptions{nn::MatmulPrecision::kFloat32}).ok());  // not read when forced
+  EXPECT_EQ(ServedArithmetic(bad_stored.manifest).status().code(), absl::StatusCode::kInvalidArgument);
+  // A linear codec computes in double; a kind this build does not know cannot be served.
+  ModelManifest other = (*loaded)->manifest;
+  other.kind = "linear";
+  EXPECT_EQ(ServedArithmetic(other).value(), "double");
+  other.kind = "transformer";
+  EXPECT_EQ(ServedArithmetic(other).status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+TEST(CodecLoadPrecisionTest, ModelLeavesThePrecisionToEachModelAndOthersForceOne) {
+  EXPECT_FALSE(ParseCodecLoadPrecision("model").value().matmul_precision.has_value());
+  EXPECT_EQ(ParseCodecLoadPrecision("float32").value().matmul_precision, nn::MatmulPrecision::kFloat32);
+  EXPECT_EQ(ParseCodecLoadPrecision("bfloat16").value().matmul_precision, nn::MatmulPrecision::kBFloat16);
+  for (const char* bad : {"", "half", "Model", "float64"}) {
+    absl::StatusOr<CodecLoadOptions> refused = ParseCodecLoadPrecision(bad);
+    ASSERT_FALSE(refused.ok()) << bad;
+    EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_THAT(std::string(refused.status().message()), HasSubstr("model, float32, bfloat16")) << bad;
+  }
 }
 
 TEST_F(AutoencoderTest, ResumedTrainingRepeatsTheStraightRun) {

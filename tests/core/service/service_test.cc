@@ -415,12 +415,21 @@ TEST_F(AutoencoderJobsTest, AModelTrainedInBFloat16IsServedInBFloat16) {
   } else {
     EXPECT_EQ(served, float32);  // bfloat16 would only be emulated here: float32 serves it
   }
+  // What ListModels reports is what the loaded codec runs in.
+  const std::shared_ptr<const StoredModel> stored = store_->Get("ae-bf16").value();
+  const std::string native = nn::CpuHasNativeBFloat16() ? "bfloat16" : "float32";
+  EXPECT_EQ(service_->ServedArithmeticOf(*stored), native);
+  EXPECT_EQ(service_->Resolve("ae-bf16", 0).value().codec->arithmetic(), native);
+  EXPECT_EQ(float32_service.ServedArithmeticOf(*stored), "float32");
+  EXPECT_EQ(float32_service.Resolve("ae-bf16", 0).value().codec->arithmetic(), "float32");
   // The float32 model of the same data stays float32 whatever the thread's precision.
   const Watched plain = Watch(jobs_->Start(AutoencoderSpec("ae-f32")).value().id);
   ASSERT_EQ(plain.last.state, OperationState::kSucceeded) << plain.last.error;
   const nn::ScopedMatmulPrecision scope(nn::MatmulPrecision::kBFloat16);
   EXPECT_EQ(service_->Encode("ae-f32", 0, mesh, category.name, nullptr).value().code.values,
             float32_service.Encode("ae-f32", 0, mesh, category.name, nullptr).value().code.values);
+  EXPECT_EQ(service_->ServedArithmeticOf(*store_->Get("ae-f32").value()), "float32");
+  EXPECT_EQ(service_->Resolve("ae-f32", 0).value().codec->arithmetic(), "float32");
 }
 
 TEST_F(AutoencoderJobsTest, GlobalPoolingGivesAOneRowCode) {
