@@ -68,7 +68,6 @@ absl::StatusOr<std::vector<ExampleTensors>> ToTensors(const AutoencoderModel& mo
   return out;
 }
 
-// L1 + lambda L2 (see the header). `generator` draws the L2 subset when the template is larger than the cap.
 double LearningRate(const AutoencoderTrainingOptions& o, int epoch) {
   if (o.lr_step_epochs <= 0) return o.learning_rate;
   return o.learning_rate * std::pow(o.lr_gamma, (epoch - 1) / o.lr_step_epochs);

@@ -4,7 +4,8 @@
 // Loss per example: L1 = (1/#V_t) sum_v ||Xhat_v - X_s[T_ts[v]]||^2, plus lambda L2 with
 // L2 = mean over pairs (a, b) of a vertex subset S of (||X_a - X_b|| - ||Xhat_a - Xhat_b||)^2, the SAME index set
 // S for both distance matrices (all template vertices, or a random `distance_loss_max_vertices` of them, drawn
-// afresh every step). lambda 0 (the default with ground-truth maps) skips L2.
+// afresh every step). lambda 0 (the default with ground-truth maps) skips L2. The loss itself:
+// core/nn/reconstruction_loss.h.
 #pragma once
 
 #include <array>
