@@ -27,6 +27,12 @@ bool IsOldOpenBlasCore(const std::string& core) {
 
 constexpr char kReexecMarker[] = "MESHAE_RUNTIME_REEXECUTED";
 
+bool CpuHasAvx512() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+         __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512dq");
+}
+
 }  // namespace
 
 BlasInfo DetectBlas() {
@@ -36,6 +42,7 @@ BlasInfo DetectBlas() {
     info.config = get_config();
     if (auto get_core = Lookup<char* (*)()>("openblas_get_corename")) info.core = get_core();
     if (auto get_threads = Lookup<int (*)()>("openblas_get_num_threads")) info.threads = get_threads();
+    if (const char* forced = std::getenv("OPENBLAS_CORETYPE")) info.forced_core = forced;
     return info;
   }
   if (Lookup<void*>("bli_info_get_version_str") != nullptr) {
@@ -52,11 +59,7 @@ BlasInfo DetectBlas() {
 
 std::string BetterOpenBlasCore(const BlasInfo& info) {
   if (info.library != "OpenBLAS" || !IsOldOpenBlasCore(info.core)) return "";
-  __builtin_cpu_init();
-  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl") &&
-      __builtin_cpu_supports("avx512dq")) {
-    return "SkylakeX";
-  }
+  if (CpuHasAvx512()) return "SkylakeX";
   if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return "Haswell";
   return "";
 }
@@ -99,6 +102,12 @@ std::string BlasWarning(const BlasInfo& info) {
   if (!BetterOpenBlasCore(info).empty()) {
     return absl::StrCat("OpenBLAS runs its ", info.core, " kernels on a CPU that supports ", BetterOpenBlasCore(info),
                         "'s (about 4x slower); set OPENBLAS_CORETYPE=", BetterOpenBlasCore(info), ".");
+  }
+  if (info.library == "OpenBLAS" && !info.forced_core.empty() && (info.core == "Haswell" || info.core == "Zen") &&
+      CpuHasAvx512()) {
+    return absl::StrCat("OPENBLAS_CORETYPE=", info.forced_core, " in the environment keeps OpenBLAS on its ",
+                        info.core, " (AVX2) kernels on a CPU with AVX-512 (float32 products measured 1.6x slower); "
+                        "unset it to let OpenBLAS choose, or set OPENBLAS_CORETYPE=SkylakeX.");
   }
   return "";
 }

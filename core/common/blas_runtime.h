@@ -19,6 +19,7 @@ struct BlasInfo {
   std::string config;   // the library's own description (OpenBLAS: version, build, kernel core), when it has one
   std::string core;     // OpenBLAS: the kernel set in use ("SkylakeX", "Haswell", "Prescott", ...)
   int threads = 0;      // the library's thread count (OpenBLAS), 0 when unknown
+  std::string forced_core;  // OpenBLAS: OPENBLAS_CORETYPE as the environment had it (empty: OpenBLAS chose)
   bool optimized() const { return library != "reference"; }
 };
 
@@ -42,7 +43,10 @@ void EnsureFastMathRuntime(int argc, char** argv);
 // caller's thread pools use. No-op for libraries without such a control.
 void SetBlasThreads(int threads);
 
-// One line for the start-up log, and a warning text when the BLAS is the reference one (empty otherwise).
+// One line for the start-up log, and a warning text (empty when there is nothing to warn about): the reference
+// BLAS; OpenBLAS on kernels older than the CPU supports; or OPENBLAS_CORETYPE in the environment holding OpenBLAS
+// on its AVX2 kernels on a CPU with AVX-512 (a VM of this project had OPENBLAS_CORETYPE=Haswell set for it on an
+// AMD Zen 5, where OpenBLAS left alone picks AVX-512 kernels: float32 products 1.6x faster, docs/benchmarks.md).
 std::string DescribeBlas(const BlasInfo& info);
 std::string BlasWarning(const BlasInfo& info);
 
