@@ -1,6 +1,7 @@
 // The autoencoder's distance loss L2 (core/nn/reconstruction_loss.h), forward + backward, at template sizes of the
 // real collections (FAUST_r ~5k vertices, GALLOP 12.8k-15.4k; the paper caps the subset at 20k), against the same
-// loss written with torch::cdist, whose CPU backward is the reason PairwiseDistances exists.
+// loss written with torch::cdist and autograd (the previous code; its m x m intermediates and cdist's CPU backward
+// are why DistanceLoss computes its own gradient block by block).
 // Results and the machine they were measured on: docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
