@@ -542,6 +542,7 @@ class Client::Impl {
       o->set_augment_rotation_axis(a.augment_rotation_axis);
       o->set_augment_scale(a.augment_scale);
       o->set_weight_average_decay(a.weight_average_decay);
+      o->set_xyz_in_code(a.xyz_in_code);
       o->set_matmul_precision(a.matmul_precision);
       o->set_k_eig(a.k_eig);
     }

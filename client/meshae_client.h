@@ -196,13 +196,14 @@ struct AutoencoderOptionsData {
   std::string augment_rotation_axis;  // "" (off) | "x" | "y" | "z"
   double augment_scale = 0;           // 0: off
   double weight_average_decay = 0;    // 0: off
+  bool xyz_in_code = false;           // the code's last 3 features are the input's xyz (the linear codec's code)
   std::string matmul_precision;       // "" or "float32" (default) | "bfloat16": the training job's products
   int k_eig = 0;
   bool any_set() const {
     return !pooling.empty() || latent_features != 0 || width != 0 || blocks != 0 || epochs != 0 ||
            learning_rate != 0 || lr_step_epochs != 0 || lr_gamma != 0 || distance_loss_weight.has_value() ||
            seed != 0 || dropout || dropout_probability != 0 || !augment_rotation_axis.empty() || augment_scale != 0 ||
-           weight_average_decay != 0 || !matmul_precision.empty() || k_eig != 0;
+           weight_average_decay != 0 || !matmul_precision.empty() || k_eig != 0 || xyz_in_code;
   }
 };
 

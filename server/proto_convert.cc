@@ -178,6 +178,7 @@ absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::
   MESHAE_ASSIGN_OR_RETURN(c.blocks, PositiveOrDefault(options.blocks(), dc.blocks, "blocks"));
   MESHAE_ASSIGN_OR_RETURN(c.k_eig, PositiveOrDefault(options.k_eig(), dc.k_eig, "k_eig"));
   c.dropout = options.dropout();
+  c.xyz_in_code = options.xyz_in_code();
   if (!std::isfinite(options.dropout_probability()) || options.dropout_probability() < 0 ||
       options.dropout_probability() >= 1) {
     return absl::InvalidArgumentError(absl::StrCat("autoencoder.dropout_probability = ", options.dropout_probability(),

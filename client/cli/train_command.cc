@@ -101,6 +101,9 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
                   "probability of each dropout layer, in [0, 1) (0: the server's 0.5); turns --dropout on")
       ->check(CLI::Range(0.0, 1.0))
       ->each([args](const std::string&) { args->request.autoencoder.dropout = true; });
+  cmd->add_flag("--xyz-in-code", ae.xyz_in_code,
+               "autoencoder: the code's last 3 features are the input's xyz, pooled (the linear codec's code; "
+               "default off)");
   cmd->add_option("--augment-rotation", ae.augment_rotation_axis,
                   "turn each training input by a random angle about this axis (x, y or z; default off)")
       ->check(CLI::IsMember({"x", "y", "z"}));

@@ -22,6 +22,7 @@ nn::MeshAutoencoderOptions NetworkOptions(const AutoencoderConfig& c) {
   o.blocks = c.blocks;
   o.dropout = c.dropout;
   o.dropout_probability = c.dropout_probability;
+  o.xyz_in_code = c.xyz_in_code;
   return o;
 }
 
@@ -47,11 +48,16 @@ absl::Status CheckAutoencoderConfig(const AutoencoderConfig& c) {
   if (!(c.dropout_probability >= 0 && c.dropout_probability < 1)) {
     return absl::InvalidArgumentError(absl::StrCat("dropout_probability must be in [0, 1), got ", c.dropout_probability));
   }
+  if (c.xyz_in_code && c.latent_features <= 3) {
+    return absl::InvalidArgumentError(absl::StrCat("xyz_in_code needs latent_features > 3 (3 of them are the input's "
+                                                   "xyz), got ", c.latent_features));
+  }
   // Each field may be in range and the network still too large to hold (width 4096 x 64 blocks is ~15e9 weights):
   // cap the total, computed as DiffusionNet lays it out (7 C^2 + 4 C per block).
   const double C = c.width, F = c.latent_features;
   const double per_block = 7 * C * C + 4 * C;
-  const double encoder = 4 * C + c.blocks * per_block + C * F + F;
+  const double learned_features = c.xyz_in_code ? F - 3 : F;
+  const double encoder = 4 * C + c.blocks * per_block + (C + 1) * learned_features;
   const double decoder = (F + 3) * C + C + c.blocks * per_block + 3 * C + 3;
   if (encoder + decoder > kMaxAutoencoderParameters) {
     return absl::InvalidArgumentError(absl::StrCat("the network would have ", static_cast<int64_t>(encoder + decoder),
@@ -64,7 +70,8 @@ absl::Status CheckAutoencoderConfig(const AutoencoderConfig& c) {
 std::string AutoencoderConfigJson(const AutoencoderConfig& c) {
   return Json{{"pooling", PoolingKindName(c.pooling)}, {"latent_features", c.latent_features}, {"width", c.width},
               {"blocks", c.blocks}, {"dropout", c.dropout},
-              {"dropout_probability", c.dropout_probability}, {"k_eig", c.k_eig}, {"seed", c.seed}}
+              {"dropout_probability", c.dropout_probability}, {"xyz_in_code", c.xyz_in_code}, {"k_eig", c.k_eig},
+              {"seed", c.seed}}
       .dump();
 }
 
@@ -94,6 +101,10 @@ absl::StatusOr<AutoencoderConfig> ParseAutoencoderConfigJson(std::string_view te
     } else if (key == "dropout") {
       if (!value.is_boolean()) return absl::InvalidArgumentError("autoencoder config dropout must be a boolean");
       c.dropout = value.get<bool>();
+    } else if (key == "xyz_in_code") {
+      // Absent in models written before the option existed: they learned all F features.
+      if (!value.is_boolean()) return absl::InvalidArgumentError("autoencoder config xyz_in_code must be a boolean");
+      c.xyz_in_code = value.get<bool>();
     } else if (key == "dropout_probability") {
       // Absent in models written before the option existed: they used the default 0.5.
       if (!value.is_number()) return absl::InvalidArgumentError("autoencoder config dropout_probability must be a number");

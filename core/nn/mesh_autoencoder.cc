@@ -5,7 +5,7 @@ namespace meshae::nn {
 MeshAutoencoderImpl::MeshAutoencoderImpl(const MeshAutoencoderOptions& options) : options_(options) {
   DiffusionNetOptions enc;
   enc.in_channels = 3;
-  enc.out_channels = options.latent_features;
+  enc.out_channels = options.xyz_in_code ? options.latent_features - 3 : options.latent_features;
   enc.width = options.width;
   enc.blocks = options.blocks;
   enc.dropout = options.dropout;
@@ -19,7 +19,9 @@ MeshAutoencoderImpl::MeshAutoencoderImpl(const MeshAutoencoderOptions& options) 
 
 torch::Tensor MeshAutoencoderImpl::Encode(const torch::Tensor& xyz, const OperatorTensors& ops,
                                           const torch::Tensor& pool) {
-  return torch::mm(pool, encoder(xyz, ops));
+  const torch::Tensor features = encoder(xyz, ops);  // #V by F (F - 3 with xyz_in_code)
+  if (!options_.xyz_in_code) return torch::mm(pool, features);
+  return torch::mm(pool, torch::cat({features, xyz.to(features.scalar_type())}, 1));
 }
 
 torch::Tensor MeshAutoencoderImpl::Decode(const torch::Tensor& z, const TemplateTensors& target) {

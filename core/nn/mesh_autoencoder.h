@@ -6,6 +6,9 @@
 //                     k1 = k2 = 1 equals up to sign by the paper's Lemma), unpool = ones (#V_t by 1) -> z is 1 by F.
 // Encoder: DiffusionNet(3 -> F) on the input's operators, then pool. Decoder: unpool onto the template, append the
 // template's xyz, DiffusionNet(F + 3 -> 3) on the template's operators.
+// With xyz_in_code the encoder's network outputs F - 3 features and the input's xyz is appended as the last three
+// before pooling, so those three columns of z are the linear codec's code of the shape (same pooling) and the
+// decoder always sees the linear reconstruction; the latent shape stays k by F.
 #pragma once
 
 #include <torch/torch.h>
@@ -21,6 +24,7 @@ struct MeshAutoencoderOptions {
   int blocks = 4;
   bool dropout = false;
   double dropout_probability = 0.5;  // used when dropout is on
+  bool xyz_in_code = false;          // the last 3 of the F pooled features are the input's xyz (needs F > 3)
 };
 
 // What the decoder needs of one template, as tensors (built once per template).

@@ -316,6 +316,7 @@ TEST_F(FakeServerTest, TrainSendsAutoencoderOptionsOnlyWhenSet) {
   request.autoencoder.augment_rotation_axis = "y";
   request.autoencoder.augment_scale = 0.1;
   request.autoencoder.weight_average_decay = 0.99;
+  request.autoencoder.xyz_in_code = true;
   ASSERT_TRUE(client_->Train(request).ok());
   const pb::AutoencoderOptions& sent = service_.last_train.autoencoder();
   ASSERT_TRUE(service_.last_train.has_autoencoder());
@@ -332,6 +333,7 @@ TEST_F(FakeServerTest, TrainSendsAutoencoderOptionsOnlyWhenSet) {
   EXPECT_EQ(sent.augment_rotation_axis(), "y");
   EXPECT_EQ(sent.augment_scale(), 0.1);
   EXPECT_EQ(sent.weight_average_decay(), 0.99);
+  EXPECT_TRUE(sent.xyz_in_code());
   EXPECT_FALSE(sent.has_distance_loss_weight());
 
   request.autoencoder.distance_loss_weight = 0.0;  // explicitly 0

@@ -165,6 +165,7 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   EXPECT_EQ(gt->config.k_eig, 128);
   EXPECT_FALSE(gt->config.dropout);
   EXPECT_DOUBLE_EQ(gt->config.dropout_probability, 0.5);
+  EXPECT_FALSE(gt->config.xyz_in_code);
   EXPECT_EQ(gt->training.augment_rotation_axis, -1);
   EXPECT_EQ(gt->training.augment_scale, 0);
   EXPECT_EQ(gt->training.weight_average_decay, 0);
@@ -196,6 +197,7 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   o.set_augment_scale(0.15);
   o.set_weight_average_decay(0.999);
   o.set_matmul_precision("bfloat16");
+  o.set_xyz_in_code(true);
   auto set = AutoencoderSettingsFromProto(o, /*ground_truth_maps=*/false);
   ASSERT_TRUE(set.ok()) << set.status();
   EXPECT_EQ(set->config.pooling, PoolingKind::kGlobal);
@@ -205,6 +207,7 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   EXPECT_EQ(set->config.k_eig, 24);
   EXPECT_TRUE(set->config.dropout);
   EXPECT_DOUBLE_EQ(set->config.dropout_probability, 0.25);
+  EXPECT_TRUE(set->config.xyz_in_code);
   EXPECT_EQ(set->training.augment_rotation_axis, 2);
   EXPECT_DOUBLE_EQ(set->training.augment_scale, 0.15);
   EXPECT_DOUBLE_EQ(set->training.weight_average_decay, 0.999);

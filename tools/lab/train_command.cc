@@ -148,6 +148,9 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
                   "probability of each dropout layer, in [0, 1); turns --dropout on (default 0.5)")
       ->check(CLI::Range(0.0, 1.0))
       ->each([o](const std::string&) { o->network.dropout = true; });
+  cmd->add_flag("--xyz-in-code", o->network.xyz_in_code,
+               "make the last 3 of the F latent features the input's xyz, pooled like the rest (the linear codec's "
+               "code), so the decoder always sees the linear reconstruction (default off, as in the paper)");
   cmd->add_option("--seed", o->training.seed, "seed of weights, shuffles and dropout (default 0)");
   cmd->add_option("--lr", o->training.learning_rate, "Adam learning rate (default 1e-3)");
   cmd->add_option("--lr-step", o->training.lr_step_epochs, "epochs between learning-rate decays (default 50)");

@@ -181,6 +181,38 @@ TEST_F(AutoencoderTest, CodeShapesFollowThePooling) {
   EXPECT_LT((g.row(0) - mean).norm(), 1e-4 * (1 + mean.norm()));
 }
 
+// With xyz_in_code the code's last three columns are the linear codec's code of the same shape (same basis, same
+// pooling), the other F - 3 the network's; the code keeps its shape, the network loses the 3 output columns' weights.
+TEST_F(AutoencoderTest, XyzInCodeCarriesTheLinearCodecsCode) {
+  AutoencoderConfig config = SmallConfig();
+  config.xyz_in_code = true;
+  std::shared_ptr<AutoencoderModel> model = Fresh(config);
+  EXPECT_EQ(model->code_cols(), config.latent_features);
+  EXPECT_EQ(model->parameter_count(), Fresh()->parameter_count() - 3 * (config.width + 1));
+  absl::StatusOr<LinearCodecModel> linear = LinearCodecModel::Create(*basis_, CodecDetail::kNone);
+  ASSERT_TRUE(linear.ok()) << linear.status();
+  for (const AutoencoderExample& e : *examples_) {
+    const Eigen::MatrixXd z = model->Encode(*e.ops, e.Ytilde, e.xyz).value();
+    const Eigen::MatrixXd linear_code = linear->Encode(*e.ops, e.Ytilde, e.xyz).value();
+    ASSERT_EQ(z.rows(), linear_code.rows());
+    ASSERT_EQ(linear_code.cols(), 3);
+    const Eigen::MatrixXd carried = z.rightCols(3);
+    EXPECT_LT((carried - linear_code).norm(), 1e-4 * linear_code.norm()) << e.name;
+  }
+  // The learned columns still depend on the network: another seed changes them, not the carried ones.
+  config.seed = 8;
+  std::shared_ptr<AutoencoderModel> other = Fresh(config);
+  const AutoencoderExample& e = examples_->front();
+  const Eigen::MatrixXd a = model->Encode(*e.ops, e.Ytilde, e.xyz).value();
+  const Eigen::MatrixXd b = other->Encode(*e.ops, e.Ytilde, e.xyz).value();
+  EXPECT_GT((a.leftCols(5) - b.leftCols(5)).norm(), 1e-3 * a.leftCols(5).norm());
+  EXPECT_LT((a.rightCols(3) - b.rightCols(3)).norm(), 1e-6 * (1 + a.rightCols(3).norm()));
+  // It trains like the paper's model.
+  const double before = MeanLoss(*model);
+  ASSERT_TRUE(TrainAutoencoder(*model, *examples_, FewEpochs(4)).ok());
+  EXPECT_LT(MeanLoss(*model), 0.5 * before);
+}
+
 // With estimated (axiomatic) maps, training targets follow those maps but an evaluation still scores against the
 // ground truth: the same target as with ground-truth maps, to the bit.
 TEST_F(AutoencoderTest, EvaluationTargetsAreTheGroundTruthWhateverTheMaps) {
@@ -591,6 +623,19 @@ TEST(AutoencoderConfigTest, JsonRoundTripAndChecks) {
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"dropout_probability": 1.0})").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"dropout_probability": -0.5})").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"dropout_probability": "0.5"})").ok());
+  AutoencoderConfig carried;
+  carried.xyz_in_code = true;
+  absl::StatusOr<AutoencoderConfig> carried_back = ParseAutoencoderConfigJson(AutoencoderConfigJson(carried));
+  ASSERT_TRUE(carried_back.ok()) << carried_back.status();
+  EXPECT_TRUE(carried_back->xyz_in_code);
+  EXPECT_FALSE(back->xyz_in_code);
+  // Models written before the option existed learned all F features.
+  EXPECT_FALSE(older->xyz_in_code);
+  EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"xyz_in_code": 1})").ok());
+  const absl::Status too_few = ParseAutoencoderConfigJson(R"({"xyz_in_code": true, "latent_features": 3})").status();
+  EXPECT_TRUE(absl::IsInvalidArgument(too_few));
+  EXPECT_NE(std::string(too_few.message()).find("xyz_in_code"), std::string::npos) << too_few;
+  EXPECT_TRUE(ParseAutoencoderConfigJson(R"({"xyz_in_code": true, "latent_features": 4})").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson("[]").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"width": 0})").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"pooling": "max"})").ok());

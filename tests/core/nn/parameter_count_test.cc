@@ -27,6 +27,16 @@ TEST(ParameterCountTest, FaustAutoencoder) {
   EXPECT_EQ(CountParameters(*model), 928665);
 }
 
+// Carrying the input's xyz in the code removes the encoder's last 3 output columns (C weights + 1 bias each).
+TEST(ParameterCountTest, FaustAutoencoderWithXyzInCode) {
+  MeshAutoencoderOptions options;
+  options.latent_features = 22;
+  options.xyz_in_code = true;
+  MeshAutoencoder model(options);
+  EXPECT_EQ(CountParameters(*model->encoder), 464150 - 3 * 129);
+  EXPECT_EQ(CountParameters(*model->decoder), 464515);
+}
+
 // The autoencoder's dropout probability reaches every dropout layer of both networks (2 per block).
 TEST(ParameterCountTest, AutoencoderDropoutLayersUseTheConfiguredProbability) {
   MeshAutoencoderOptions options;
