@@ -52,6 +52,11 @@ absl::Status CheckAutoencoderConfig(const AutoencoderConfig& c) {
     return absl::InvalidArgumentError(absl::StrCat("xyz_in_code needs latent_features > 3 (3 of them are the input's "
                                                    "xyz), got ", c.latent_features));
   }
+  if (c.xyz_in_code && c.pooling == PoolingKind::kGlobal) {
+    // Global pooling is the mass-weighted mean, and of an area-normalised shape's xyz that is its centroid, zero.
+    return absl::InvalidArgumentError("xyz_in_code needs spectral pooling: pooled globally, the input's xyz is its "
+                                      "centroid, which normalisation makes zero");
+  }
   // Each field may be in range and the network still too large to hold (width 4096 x 64 blocks is ~15e9 weights):
   // cap the total, computed as DiffusionNet lays it out (7 C^2 + 4 C per block).
   const double C = c.width, F = c.latent_features;

@@ -37,14 +37,14 @@ struct AutoencoderConfig {
   double dropout_probability = 0.5;  // of each dropout layer when dropout is on; in [0, 1)
   // The last three of the F pooled features are the input's xyz rather than learned (core/nn/mesh_autoencoder.h):
   // those columns of a code are the linear codec's, so the decoder always sees the shape's linear reconstruction.
-  // Off: the paper's model. Needs F > 3.
+  // Off: the paper's model. Needs F > 3 and spectral pooling.
   bool xyz_in_code = false;
   int k_eig = 128;           // eigenpairs DiffusionNet's diffusion uses
   uint64_t seed = 0;         // weight initialisation
 };
 inline constexpr int64_t kMaxAutoencoderParameters = 100'000'000;  // 400 MB of float weights
 // InvalidArgument naming the field (sizes < 1, width over 4096, blocks over 64, k_eig < 1, dropout_probability
-// outside [0, 1), xyz_in_code with F <= 3) or the total when the network would exceed kMaxAutoencoderParameters.
+// outside [0, 1), xyz_in_code with F <= 3 or with global pooling) or the total when the network would exceed kMaxAutoencoderParameters.
 absl::Status CheckAutoencoderConfig(const AutoencoderConfig& config);
 // JSON object text for the store manifest's "config", and back (InvalidArgument for bad values of the network's
 // keys; other keys of a manifest config, such as k1 or maps, are ignored).

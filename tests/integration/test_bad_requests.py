@@ -209,6 +209,7 @@ def main():
         expect("Train autoencoder with weight_average_decay 1", INV, ae(weight_average_decay=1.0))
         expect("Train autoencoder with xyz_in_code and only 3 latent features", INV,
                ae(xyz_in_code=True, latent_features=3))
+        expect("Train autoencoder with xyz_in_code and global pooling", INV, ae(xyz_in_code=True, pooling="global"))
         expect("Train autoencoder with a linear decoder detail", INV,
                tr(name="x", server_dataset="synth", kind="autoencoder", detail="template"))
         expect("Train linear with autoencoder options", INV,

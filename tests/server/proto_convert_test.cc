@@ -178,6 +178,11 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   auto axiomatic = AutoencoderSettingsFromProto(none, /*ground_truth_maps=*/false);
   ASSERT_TRUE(axiomatic.ok());
   EXPECT_EQ(axiomatic->training.distance_loss_weight, 10);
+  pb::AutoencoderOptions carried;
+  carried.set_xyz_in_code(true);
+  auto with_xyz = AutoencoderSettingsFromProto(carried, /*ground_truth_maps=*/true);
+  ASSERT_TRUE(with_xyz.ok()) << with_xyz.status();
+  EXPECT_TRUE(with_xyz->config.xyz_in_code);
 
   pb::AutoencoderOptions o;
   o.set_pooling("global");
@@ -197,7 +202,6 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   o.set_augment_scale(0.15);
   o.set_weight_average_decay(0.999);
   o.set_matmul_precision("bfloat16");
-  o.set_xyz_in_code(true);
   auto set = AutoencoderSettingsFromProto(o, /*ground_truth_maps=*/false);
   ASSERT_TRUE(set.ok()) << set.status();
   EXPECT_EQ(set->config.pooling, PoolingKind::kGlobal);
@@ -207,7 +211,6 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   EXPECT_EQ(set->config.k_eig, 24);
   EXPECT_TRUE(set->config.dropout);
   EXPECT_DOUBLE_EQ(set->config.dropout_probability, 0.25);
-  EXPECT_TRUE(set->config.xyz_in_code);
   EXPECT_EQ(set->training.augment_rotation_axis, 2);
   EXPECT_DOUBLE_EQ(set->training.augment_scale, 0.15);
   EXPECT_DOUBLE_EQ(set->training.weight_average_decay, 0.999);

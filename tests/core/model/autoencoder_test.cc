@@ -636,6 +636,9 @@ TEST(AutoencoderConfigTest, JsonRoundTripAndChecks) {
   EXPECT_TRUE(absl::IsInvalidArgument(too_few));
   EXPECT_NE(std::string(too_few.message()).find("xyz_in_code"), std::string::npos) << too_few;
   EXPECT_TRUE(ParseAutoencoderConfigJson(R"({"xyz_in_code": true, "latent_features": 4})").ok());
+  const absl::Status global = ParseAutoencoderConfigJson(R"({"xyz_in_code": true, "pooling": "global"})").status();
+  EXPECT_TRUE(absl::IsInvalidArgument(global));
+  EXPECT_NE(std::string(global.message()).find("spectral pooling"), std::string::npos) << global;
   EXPECT_FALSE(ParseAutoencoderConfigJson("[]").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"width": 0})").ok());
   EXPECT_FALSE(ParseAutoencoderConfigJson(R"({"pooling": "max"})").ok());
