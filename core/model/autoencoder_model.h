@@ -44,7 +44,8 @@ struct AutoencoderConfig {
 };
 inline constexpr int64_t kMaxAutoencoderParameters = 100'000'000;  // 400 MB of float weights
 // InvalidArgument naming the field (sizes < 1, width over 4096, blocks over 64, k_eig < 1, dropout_probability
-// outside [0, 1), xyz_in_code with F <= 3 or with global pooling) or the total when the network would exceed kMaxAutoencoderParameters.
+// outside [0, 1), xyz_in_code with F <= 3 or with global pooling) or the total when the network would exceed
+// kMaxAutoencoderParameters.
 absl::Status CheckAutoencoderConfig(const AutoencoderConfig& config);
 // JSON object text for the store manifest's "config", and back (InvalidArgument for bad values of the network's
 // keys; other keys of a manifest config, such as k1 or maps, are ignored).
