@@ -28,6 +28,7 @@ include(cmake/MeshaeHelpers.cmake)
 
 add_subdirectory(core)
 add_subdirectory(proto)
+add_subdirectory(wire)
 add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(tools)

@@ -14,7 +14,7 @@
 #include "core/common/status_macros.h"
 #include "core/mesh/mesh_io.h"
 
-namespace meshae {
+namespace meshae::client {
 
 absl::StatusOr<std::vector<std::string>> ListBatchInputs(const std::string& dir_or_list) {
   namespace fs = std::filesystem;
@@ -70,4 +70,4 @@ std::string StatusCodeName(absl::StatusCode code) {
   }
 }
 
-}  // namespace meshae
+}  // namespace meshae::client

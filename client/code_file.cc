@@ -11,7 +11,7 @@
 #include "core/common/file_util.h"
 #include "core/common/status_macros.h"
 
-namespace meshae {
+namespace meshae::client {
 namespace {
 
 using json = nlohmann::json;
@@ -176,4 +176,4 @@ absl::Status WriteCodeFile(const std::string& path, const CodeFile& file) {
   return Annotate(WriteFileAtomically(path, text), path);
 }
 
-}  // namespace meshae
+}  // namespace meshae::client

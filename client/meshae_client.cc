@@ -1,4 +1,4 @@
-// meshae::Client (client/meshae_client.h): proto <-> plain types, deadlines, bearer token, retries.
+// meshae::client::Client (client/meshae_client.h): proto <-> plain types, deadlines, bearer token, retries.
 #include "client/meshae_client.h"
 
 #include <grpcpp/generic/generic_stub.h>
@@ -20,25 +20,20 @@
 #include "core/mesh/mesh_io.h"
 #include "meshae/v1/meshae.grpc.pb.h"
 #include "meshae/v1/meshae.pb.h"
+#include "wire/draco_wire.h"
+#include "wire/status_convert.h"
 
-namespace meshae {
+namespace meshae::client {
 namespace {
 
 namespace pb = ::meshae::v1;
 using Clock = std::chrono::system_clock;
 
-absl::Status FromGrpc(const grpc::Status& status) {
-  if (status.ok()) return absl::OkStatus();
-  return absl::Status(static_cast<absl::StatusCode>(status.error_code()), status.error_message());
-}
-
 // ---- conversions ----------------------------------------------------------------------------------------------
 
+// The wire's Draco options (wire/draco_wire.h): the caller's vertex and face order kept.
 absl::Status ToProto(const TriMesh& mesh, int position_bits, pb::Mesh* out) {
-  DracoEncodeOptions options;
-  options.position_quantization_bits = position_bits;
-  options.compression_level = 0;  // sequential: keeps the caller's vertex and face order (see the header)
-  MESHAE_ASSIGN_OR_RETURN(std::string bytes, EncodeDraco(mesh, options));
+  MESHAE_ASSIGN_OR_RETURN(std::string bytes, wire::EncodeWireMesh(mesh, position_bits));
   out->set_draco(std::move(bytes));
   return absl::OkStatus();
 }
@@ -246,7 +241,7 @@ class Client::Impl {
   }
 
   absl::Status Exhausted(const grpc::Status& last, int attempts) const {
-    absl::Status s = FromGrpc(last);
+    absl::Status s = wire::FromGrpcStatus(last);
     if (s.code() == absl::StatusCode::kUnavailable && attempts > 1) {
       return absl::UnavailableError(absl::StrCat(options_.target, " unavailable after ", attempts,
                                                  " attempts: ", s.message()));
@@ -272,7 +267,7 @@ class Client::Impl {
         std::this_thread::sleep_for(Backoff(busy - 1, 1000));
         continue;
       } else {
-        return FromGrpc(last);
+        return wire::FromGrpcStatus(last);
       }
       std::this_thread::sleep_for(Backoff(unavailable - 1));
     }
@@ -302,7 +297,7 @@ class Client::Impl {
       }
       last = reader->Finish();
       if (!handler_status.ok()) return handler_status;
-      if (received || last.error_code() != grpc::StatusCode::UNAVAILABLE) return FromGrpc(last);
+      if (received || last.error_code() != grpc::StatusCode::UNAVAILABLE) return wire::FromGrpcStatus(last);
     }
     return Exhausted(last, attempts);
   }
@@ -735,4 +730,4 @@ absl::StatusOr<ModelInfoData> Client::GetModel(const std::string& name, int64_t 
   return impl_->GetModel(name, version);
 }
 
-}  // namespace meshae
+}  // namespace meshae::client

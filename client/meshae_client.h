@@ -1,17 +1,19 @@
-// meshae::Client: the C++ client of the meshae.v1 service (proto/meshae/v1/meshae.proto), with plain C++ types
-// in and out. No protobuf or gRPC type appears in this header (the implementation is behind a pimpl).
+// meshae::client::Client: the C++ client of the meshae.v1 service (proto/meshae/v1/meshae.proto), with plain C++
+// types in and out, all in namespace meshae::client (core/service has types of the same names, such as
+// EncodeResult, in namespace meshae). No protobuf or gRPC type appears in this header (the implementation is behind
+// a pimpl).
 //
 // Every call
 //   - sets a deadline (ClientOptions::deadline; Train and WatchOperation take their own),
 //   - sends "authorization: Bearer <token>" when ClientOptions::token is set,
 //   - retries UNAVAILABLE with exponential backoff and jitter, up to max_attempts attempts in all (a stream is
 //     retried only while no message has arrived from it); RESOURCE_EXHAUSTED only when busy_retries > 0,
-//   - returns the server's gRPC status as an absl::Status with the same code and message.
+//   - returns the server's gRPC status as an absl::Status with the same code and message (wire/status_convert.h).
 //
-// Meshes are uploaded as Draco with compression level 0 (Draco's sequential method), which keeps the vertex and
-// face order of the caller's mesh: edgebreaker (levels 1-10) reorders vertices, and a vertex map returned by
-// Match (target_to_source) would then refer to the server's decoded order instead of the caller's files.
-// Positions are quantised (ClientOptions::upload_position_bits, default 14 like Draco's own).
+// Meshes are uploaded with the wire's Draco options (wire/draco_wire.h): Draco's sequential method, which keeps the
+// vertex and face order of the caller's mesh, so that a vertex map returned by Match (target_to_source) refers to
+// the caller's files (edgebreaker would reorder the vertices). Positions are quantised
+// (ClientOptions::upload_position_bits, default 14 like Draco's own and the server's).
 #pragma once
 
 #include <chrono>
@@ -26,7 +28,7 @@
 #include "absl/status/statusor.h"
 #include "core/mesh/tri_mesh.h"
 
-namespace meshae {
+namespace meshae::client {
 
 struct ClientOptions {
   std::string target;          // HOST:PORT (any gRPC target string)
@@ -39,7 +41,7 @@ struct ClientOptions {
   int max_attempts = 4;                       // 1: no retry
   std::chrono::milliseconds initial_backoff{200};  // doubled per retry (x0.5..1.5 jitter), at most 10 s
   int64_t max_message_bytes = int64_t{64} << 20;   // send and receive; larger uploads are refused client-side
-  int upload_position_bits = 14;                   // Draco quantisation of uploaded meshes
+  int upload_position_bits = 14;                   // Draco quantisation of uploads (wire::kDefaultPositionBits)
   // Unary calls answered RESOURCE_EXHAUSTED (the server's queue is full) are retried this many times with the
   // same backoff. 0 (default): not retried, since the code also means "input over a cap". Batch mode sets it.
   int busy_retries = 0;
@@ -295,4 +297,4 @@ absl::StatusOr<std::vector<std::string>> ListBatchInputs(const std::string& dir_
 // The name of a gRPC status code as grpc and absl spell it ("UNAVAILABLE", "INVALID_ARGUMENT", ...).
 std::string StatusCodeName(absl::StatusCode code);
 
-}  // namespace meshae
+}  // namespace meshae::client

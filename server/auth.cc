@@ -30,8 +30,8 @@ bool ConstantTimeEquals(const std::string& a, const std::string& b) {
   return diff == 0;
 }
 
-grpc::Status BearerAuth::Check(const grpc::ServerContextBase& context) const {
-  if (!enabled()) return grpc::Status::OK;
+absl::Status BearerAuth::Check(const grpc::ServerContextBase& context) const {
+  if (!enabled()) return absl::OkStatus();
   static const std::string kPrefix = "Bearer ";
   const auto& metadata = context.client_metadata();
   auto it = metadata.find("authorization");
@@ -39,10 +39,10 @@ grpc::Status BearerAuth::Check(const grpc::ServerContextBase& context) const {
     const std::string value(it->second.data(), it->second.size());
     if (value.size() > kPrefix.size() && value.compare(0, kPrefix.size(), kPrefix) == 0 &&
         ConstantTimeEquals(value.substr(kPrefix.size()), token_)) {
-      return grpc::Status::OK;
+      return absl::OkStatus();
     }
   }
-  return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "missing or wrong bearer token");
+  return absl::UnauthenticatedError("missing or wrong bearer token");
 }
 
 }  // namespace meshae::server

@@ -6,8 +6,8 @@
 #include <string>
 
 #include <grpcpp/server_context.h>
-#include <grpcpp/support/status.h>
 
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
 
 namespace meshae::server {
@@ -24,8 +24,8 @@ class BearerAuth {
   // Empty token: authentication off, every call allowed.
   explicit BearerAuth(std::string token = "") : token_(std::move(token)) {}
   bool enabled() const { return !token_.empty(); }
-  // OK, or UNAUTHENTICATED "missing or wrong bearer token".
-  grpc::Status Check(const grpc::ServerContextBase& context) const;
+  // OK, or Unauthenticated "missing or wrong bearer token" (mapped to the wire like every other refusal).
+  absl::Status Check(const grpc::ServerContextBase& context) const;
 
  private:
   std::string token_;

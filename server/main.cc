@@ -1,4 +1,4 @@
-// meshae-server: serves the models of a model store over gRPC (DESIGN.md section 9).
+// meshae-server: serves the models of a model store over gRPC (docs/design.md section 9).
 //   meshae-server --listen HOST:PORT --model-store DIR [--data-root DIR] [--workers N] [--torch-threads N] ...
 // Prints "meshae-server listening on HOST:PORT" on stdout once it serves (port 0 picks a free one). SIGTERM or
 // SIGINT: health NOT_SERVING, training jobs cancelled, in-flight calls drained for --shutdown-grace-seconds,
@@ -31,12 +31,15 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "absl/strings/str_cat.h"
 #include "core/common/blas_runtime.h"
 #include "core/common/memory_reuse.h"
+#include "core/common/status_macros.h"
+#include "core/mesh/mesh_ingest.h"
 #include "core/nn/matmul_precision.h"
 #include "core/nn/torch_runtime.h"
+#include "core/service/codec_loader.h"
 #include "core/service/latent_service.h"
-#include "core/service/model_trainer.h"
 #include "core/service/training_jobs.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
@@ -68,86 +71,43 @@ bool ReadFile(const std::string& path, std::string* out) {
   return true;
 }
 
-int Run(const ServerConfig& config) {
-  namespace ms = meshae::server;
-  // Libraries start threads before main (OpenBLAS, OpenMP), so sigwait in one thread cannot own SIGTERM: a
-  // handler writes the signal number into a pipe that the shutdown thread reads.
-  int pipe_fds[2];
-  if (pipe(pipe_fds) != 0) {
-    spdlog::error("pipe: {}", std::strerror(errno));
-    return 1;
-  }
-  g_signal_pipe = pipe_fds[1];
-  struct sigaction action {};
-  action.sa_handler = OnSignal;
-  sigemptyset(&action.sa_mask);
-  sigaction(SIGTERM, &action, nullptr);
-  sigaction(SIGINT, &action, nullptr);
-
-  std::string token;
-  if (!config.token_file.empty()) {
-    auto t = ms::ReadTokenFile(config.token_file);
-    if (!t.ok()) {
-      spdlog::error("--token-file: {}", t.status().ToString());
-      return 1;
-    }
-    token = *t;
-  }
-  std::shared_ptr<grpc::ServerCredentials> credentials;
-  if (!config.tls_cert.empty() || !config.tls_key.empty()) {
-    if (config.tls_cert.empty() || config.tls_key.empty()) {
-      spdlog::error("--tls-cert and --tls-key go together");
-      return 1;
-    }
-    grpc::SslServerCredentialsOptions ssl(config.tls_client_ca.empty()
-                                              ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
-                                              : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
-    grpc::SslServerCredentialsOptions::PemKeyCertPair pair;
-    if (!ReadFile(config.tls_key, &pair.private_key) || !ReadFile(config.tls_cert, &pair.cert_chain)) {
-      spdlog::error("cannot read --tls-key {} or --tls-cert {}", config.tls_key, config.tls_cert);
-      return 1;
-    }
-    ssl.pem_key_cert_pairs.push_back(pair);
-    if (!config.tls_client_ca.empty() && !ReadFile(config.tls_client_ca, &ssl.pem_root_certs)) {
-      spdlog::error("cannot read --tls-client-ca {}", config.tls_client_ca);
-      return 1;
-    }
-    credentials = grpc::SslServerCredentials(ssl);
-  } else {
+// Plain text, TLS, or mutual TLS, from the flags; InvalidArgument naming the flag for a bad combination or an
+// unreadable file.
+absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeCredentials(const ServerConfig& config) {
+  if (config.tls_cert.empty() && config.tls_key.empty()) {
     if (!config.tls_client_ca.empty()) {
-      spdlog::error("--tls-client-ca needs --tls-cert and --tls-key");
-      return 1;
+      return absl::InvalidArgumentError("--tls-client-ca needs --tls-cert and --tls-key");
     }
-    credentials = grpc::InsecureServerCredentials();
+    return grpc::InsecureServerCredentials();
   }
+  if (config.tls_cert.empty() || config.tls_key.empty()) {
+    return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
+  }
+  grpc::SslServerCredentialsOptions ssl(config.tls_client_ca.empty()
+                                            ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                                            : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+  grpc::SslServerCredentialsOptions::PemKeyCertPair pair;
+  if (!ReadFile(config.tls_key, &pair.private_key) || !ReadFile(config.tls_cert, &pair.cert_chain)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("cannot read --tls-key ", config.tls_key, " or --tls-cert ", config.tls_cert));
+  }
+  ssl.pem_key_cert_pairs.push_back(pair);
+  if (!config.tls_client_ca.empty() && !ReadFile(config.tls_client_ca, &ssl.pem_root_certs)) {
+    return absl::InvalidArgumentError(absl::StrCat("cannot read --tls-client-ca ", config.tls_client_ca));
+  }
+  return grpc::SslServerCredentials(ssl);
+}
 
-  auto store_or = meshae::ModelStore::Open(config.model_store);
-  if (!store_or.ok()) {
-    spdlog::error("--model-store: {}", store_or.status().ToString());
-    return 1;
-  }
-  std::unique_ptr<meshae::ModelStore> store = std::move(*store_or);
-  // Uploaded training data left behind by a killed server.
-  const std::string upload_root = (std::filesystem::path(config.model_store) / ".uploads").string();
-  {
-    std::error_code ec;
-    std::filesystem::remove_all(upload_root, ec);
-  }
-
-  // Heavy calls run on `workers` threads at once, each using LibTorch's and the BLAS's threads: by default
-  // they share the cores out so that the pools do not oversubscribe them.
+// LibTorch's threads and the inference precision (--torch-threads, --matmul-precision), logged.
+absl::StatusOr<meshae::CodecLoadOptions> ConfigureInference(const ServerConfig& config) {
   const int torch_threads =
       config.torch_threads > 0
           ? config.torch_threads
           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / std::max(1, config.workers));
   meshae::nn::ConfigureTorchThreads(torch_threads);
   meshae::nn::LogTorchRuntime();
-  // Each model's products: its training precision ("model"), or one precision for all.
   absl::StatusOr<meshae::CodecLoadOptions> codec_load = meshae::ParseCodecLoadPrecision(config.matmul_precision);
-  if (!codec_load.ok()) {
-    spdlog::error("--matmul-precision: {}", codec_load.status().ToString());
-    return 1;
-  }
+  if (!codec_load.ok()) return meshae::Annotate(codec_load.status(), "--matmul-precision");
   if (codec_load->matmul_precision) {
     meshae::nn::SetDefaultMatmulPrecision(*codec_load->matmul_precision);  // warns when bfloat16 is emulated
     spdlog::info("matmul precision of inference: {} for every model", config.matmul_precision);
@@ -156,92 +116,72 @@ int Run(const ServerConfig& config) {
                  meshae::nn::CpuHasNativeBFloat16() ? "this CPU multiplies bfloat16 natively"
                                                     : "bfloat16 models in float32: this CPU only emulates bfloat16");
   }
+  return *codec_load;
+}
 
-  meshae::OperatorCacheOptions cache_options;
-  cache_options.max_memory_bytes = static_cast<size_t>(config.cache_bytes);
-  meshae::OperatorCache cache(cache_options);
-  meshae::LatentServiceOptions latent_options;
-  latent_options.matmul_precision = codec_load->matmul_precision;
-  latent_options.validation.inspect.limits = {config.max_vertices, config.max_faces};
-  meshae::LatentService latent(store.get(), &cache, latent_options);
-  meshae::TrainingJobs jobs(store.get(), &cache);
-  const int workers = std::max(1, config.workers);
-  ms::WorkerPool pool(workers, config.queue < 0 ? 2 * workers : config.queue);
+// The one policy every client mesh is ingested under, from the caps on the command line.
+meshae::MeshIngestPolicy IngestPolicy(const ServerConfig& config) {
+  meshae::MeshIngestPolicy policy;
+  policy.max_draco_bytes = config.max_message_bytes;
+  policy.validation.inspect.limits = {config.max_vertices, config.max_faces};
+  return policy;
+}
 
-  ms::MeshaeServiceOptions service_options;
-  service_options.convert.max_draco_bytes = config.max_message_bytes;
-  service_options.convert.limits = {config.max_vertices, config.max_faces};
-  service_options.convert.max_code_entries = latent_options.max_code_entries;
-  service_options.data_root = config.data_root;
-  service_options.upload_root = upload_root;
-  service_options.token = token;
-  service_options.max_watchers = config.max_watchers;
-  auto service = std::make_unique<ms::MeshaeServiceImpl>(&latent, &jobs, store.get(), &pool, service_options);
+// The health service's answer for the whole server and for meshae.v1.Meshae.
+void SetHealth(grpc::Server& server, bool serving) {
+  grpc::HealthCheckServiceInterface* health = server.GetHealthCheckService();
+  if (health == nullptr) return;
+  health->SetServingStatus("", serving);
+  health->SetServingStatus("meshae.v1.Meshae", serving);
+}
 
-  grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
-  grpc::ServerBuilder builder;
-  int port = 0;
-  builder.AddListeningPort(config.listen, credentials, &port);
-  const int max_message = static_cast<int>(std::min<int64_t>(config.max_message_bytes, INT32_MAX));
-  builder.SetMaxReceiveMessageSize(max_message);
-  builder.SetMaxSendMessageSize(max_message);
-  builder.RegisterService(service.get());
-  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
-  if (!server || port == 0) {
-    spdlog::error("cannot listen on {}", config.listen);
-    return 1;
+// Loads the store's versions (refusing to start on a store it cannot read) and logs what it serves and refuses.
+absl::Status LoadStore(meshae::ModelStore& store, const ServerConfig& config) {
+  if (absl::Status s = store.Rescan(); !s.ok()) {
+    return meshae::Annotate(s, absl::StrCat("loading the model store ", config.model_store));
   }
-  grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
-  auto set_health = [health](bool serving) {
-    if (health == nullptr) return;
-    health->SetServingStatus("", serving);
-    health->SetServingStatus("meshae.v1.Meshae", serving);
-  };
-  set_health(false);
-
-  if (absl::Status s = store->Rescan(); !s.ok()) {
-    spdlog::error("loading the model store {}: {}", config.model_store, s.ToString());
-    server->Shutdown();
-    return 1;
-  }
-  for (const auto& model : store->List()) {
+  for (const auto& model : store.List()) {
     spdlog::info("serving model {} version {} ({})", model->manifest.name, model->manifest.version,
                  model->manifest.kind);
   }
-  for (const auto& refused : store->Refused()) {
+  for (const auto& refused : store.Refused()) {
     spdlog::warn("refused model {} version {}: {}", refused.name, refused.version, refused.reason);
   }
-  set_health(true);
+  return absl::OkStatus();
+}
 
-  const std::string host = config.listen.substr(0, config.listen.rfind(':'));
-  std::printf("meshae-server listening on %s:%d\n", host.c_str(), port);
-  std::fflush(stdout);
-  spdlog::info("{} workers, queue {}, store {}, data root {}{}{}", workers, pool.max_queued(), config.model_store,
-               config.data_root.empty() ? "(none)" : config.data_root, token.empty() ? "" : ", token auth",
-               credentials == nullptr ? "" : (config.tls_cert.empty() ? "" : ", TLS"));
+// What runs while the server serves: the store's rescans, and the shutdown on a signal (health NOT_SERVING,
+// training jobs cancelled, in-flight calls drained for the grace period).
+struct ServingLoop {
+  const ServerConfig& config;
+  meshae::ModelStore& store;
+  meshae::TrainingJobs& jobs;
+  meshae::server::WorkerPool& pool;
+  grpc::Server& server;
+  int signal_fd;
 
-  // Periodic rescans pick up versions published by other processes.
   std::mutex stop_mutex;
   std::condition_variable stop_cv;
   bool stopping = false;
-  std::thread rescanner([&] {
+
+  void Rescan() {
     const auto period = std::chrono::duration_cast<std::chrono::milliseconds>(
         std::chrono::duration<double>(std::max(0.1, config.rescan_seconds)));
     std::unique_lock<std::mutex> lock(stop_mutex);
     while (!stop_cv.wait_for(lock, period, [&] { return stopping; })) {
       lock.unlock();
-      if (absl::Status s = store->Rescan(); !s.ok()) spdlog::warn("rescan: {}", s.ToString());
+      if (absl::Status s = store.Rescan(); !s.ok()) spdlog::warn("rescan: {}", s.ToString());
       lock.lock();
     }
-  });
+  }
 
-  std::thread signal_thread([&] {
+  void StopOnSignal() {
     unsigned char signal_number = 0;
-    while (read(pipe_fds[0], &signal_number, 1) < 0 && errno == EINTR) {
+    while (read(signal_fd, &signal_number, 1) < 0 && errno == EINTR) {
     }
-    spdlog::info("signal {}: shutting down (grace {} s)", static_cast<int>(signal_number), config.shutdown_grace_seconds);
-    set_health(false);
+    spdlog::info("signal {}: shutting down (grace {} s)", static_cast<int>(signal_number),
+                 config.shutdown_grace_seconds);
+    SetHealth(server, false);
     {
       std::lock_guard<std::mutex> lock(stop_mutex);
       stopping = true;
@@ -252,11 +192,103 @@ int Run(const ServerConfig& config) {
         std::chrono::duration<double>(std::max(0.0, config.shutdown_grace_seconds)));
     const auto pool_deadline = std::chrono::steady_clock::now() + grace;
     std::thread drain([&] { pool.Shutdown(pool_deadline); });
-    server->Shutdown(std::chrono::system_clock::now() +
-                     std::chrono::duration_cast<std::chrono::system_clock::duration>(grace));
+    server.Shutdown(std::chrono::system_clock::now() +
+                    std::chrono::duration_cast<std::chrono::system_clock::duration>(grace));
     drain.join();
-  });
+  }
+};
 
+// The signal handler writes the signal's number to this pipe; ServingLoop::StopOnSignal reads it.
+int InstallSignalPipe() {
+  int pipe_fds[2];
+  if (pipe(pipe_fds) != 0) return -1;
+  g_signal_pipe = pipe_fds[1];
+  struct sigaction action {};
+  action.sa_handler = OnSignal;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGTERM, &action, nullptr);
+  sigaction(SIGINT, &action, nullptr);
+  return pipe_fds[0];
+}
+
+std::unique_ptr<grpc::Server> StartServer(const ServerConfig& config, grpc::Service* service,
+                                          std::shared_ptr<grpc::ServerCredentials> credentials, int* port) {
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(config.listen, std::move(credentials), port);
+  const int max_message = static_cast<int>(std::min<int64_t>(config.max_message_bytes, INT32_MAX));
+  builder.SetMaxReceiveMessageSize(max_message);
+  builder.SetMaxSendMessageSize(max_message);
+  builder.RegisterService(service);
+  return builder.BuildAndStart();
+}
+
+int Fail(const std::string& what, const absl::Status& status) {
+  spdlog::error("{}: {}", what, status.ToString());
+  return 1;
+}
+
+int Run(const ServerConfig& config) {
+  namespace ms = meshae::server;
+  const int signal_fd = InstallSignalPipe();
+  if (signal_fd < 0) return Fail("pipe", absl::InternalError(std::strerror(errno)));
+  std::string token;
+  if (!config.token_file.empty()) {
+    absl::StatusOr<std::string> t = ms::ReadTokenFile(config.token_file);
+    if (!t.ok()) return Fail("--token-file", t.status());
+    token = *t;
+  }
+  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = MakeCredentials(config);
+  if (!credentials.ok()) return Fail("TLS", credentials.status());
+  absl::StatusOr<std::unique_ptr<meshae::ModelStore>> store = meshae::ModelStore::Open(config.model_store);
+  if (!store.ok()) return Fail("--model-store", store.status());
+  const std::string upload_root = (std::filesystem::path(config.model_store) / ".uploads").string();
+  {
+    std::error_code ec;
+    std::filesystem::remove_all(upload_root, ec);
+  }
+  absl::StatusOr<meshae::CodecLoadOptions> codec_load = ConfigureInference(config);
+  if (!codec_load.ok()) return Fail("inference", codec_load.status());
+
+  meshae::OperatorCacheOptions cache_options;
+  cache_options.max_memory_bytes = static_cast<size_t>(config.cache_bytes);
+  meshae::OperatorCache cache(cache_options);
+  meshae::LatentServiceOptions latent_options;
+  latent_options.matmul_precision = codec_load->matmul_precision;
+  latent_options.ingest = IngestPolicy(config);
+  meshae::LatentService latent(store->get(), &cache, latent_options);
+  meshae::TrainingJobs jobs(store->get(), &cache);
+  const int workers = std::max(1, config.workers);
+  ms::WorkerPool pool(workers, config.queue < 0 ? 2 * workers : config.queue);
+  ms::MeshaeServiceOptions service_options;
+  service_options.convert.ingest = latent.options().ingest;
+  service_options.convert.max_code_entries = latent_options.max_code_entries;
+  service_options.data_root = config.data_root;
+  service_options.upload_root = upload_root;
+  service_options.token = token;
+  service_options.max_watchers = config.max_watchers;
+  auto service = std::make_unique<ms::MeshaeServiceImpl>(&latent, &jobs, store->get(), &pool, service_options);
+
+  int port = 0;
+  std::unique_ptr<grpc::Server> server = StartServer(config, service.get(), *credentials, &port);
+  if (!server || port == 0) return Fail("--listen", absl::UnavailableError("cannot listen on " + config.listen));
+  SetHealth(*server, false);
+  if (absl::Status s = LoadStore(**store, config); !s.ok()) {
+    server->Shutdown();
+    return Fail("--model-store", s);
+  }
+  SetHealth(*server, true);
+  const std::string host = config.listen.substr(0, config.listen.rfind(':'));
+  std::printf("meshae-server listening on %s:%d\n", host.c_str(), port);
+  std::fflush(stdout);
+  spdlog::info("{} workers, queue {}, store {}, data root {}{}{}", workers, pool.max_queued(), config.model_store,
+               config.data_root.empty() ? "(none)" : config.data_root, token.empty() ? "" : ", token auth",
+               config.tls_cert.empty() ? "" : ", TLS");
+
+  ServingLoop loop{config, **store, jobs, pool, *server, signal_fd};
+  std::thread rescanner([&] { loop.Rescan(); });
+  std::thread signal_thread([&] { loop.StopOnSignal(); });
   server->Wait();
   signal_thread.join();
   rescanner.join();

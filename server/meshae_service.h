@@ -1,27 +1,28 @@
-// The meshae.v1.Meshae service on gRPC's callback API. Handlers only check, convert and delegate: auth, cheap
-// request checks on the gRPC thread, the heavy work (LatentService, dataset writing) on the bounded WorkerPool
-// (a full queue is RESOURCE_EXHAUSTED at once), a CancelCheck that stops the work between stages when the client
-// cancels or the deadline passes, conversion back, one log line per call.
+// The meshae.v1.Meshae service on gRPC's callback API. Each handler is a translation plus a call into core/service:
+// its request checks and its work go to AnswerUnary / AnswerItemStream / AnswerWatch (server/call_setup.h,
+// streams.h), which do the auth, the pool, cancellation, the status mapping and the log line for every call.
+// Handlers by area: latent_handlers.cc (Encode, Decode, Interpolate, Combine, Match), training_handlers.cc (Train
+// and the operations), model_handlers.cc (ListModels, GetModel).
 #pragma once
 
-#include <atomic>
-#include <condition_variable>
 #include <cstdint>
-#include <mutex>
 #include <string>
+#include <vector>
 
 #include "core/service/latent_service.h"
 #include "core/service/training_jobs.h"
 #include "core/store/model_store.h"
 #include "meshae/v1/meshae.grpc.pb.h"
 #include "server/auth.h"
+#include "server/call_setup.h"
 #include "server/proto_convert.h"
+#include "server/streams.h"
 #include "server/worker_pool.h"
 
 namespace meshae::server {
 
 struct MeshaeServiceOptions {
-  ConvertOptions convert;
+  ConvertOptions convert;     // its ingest policy should be the LatentService's (main.cc passes the same one)
   std::string data_root;      // empty: no server datasets
   std::string upload_root;    // where uploaded training data is written (<model-store>/.uploads)
   std::string token;          // empty: no authentication
@@ -35,7 +36,7 @@ class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {
   // Everything pointed to must outlive the service.
   MeshaeServiceImpl(LatentService* latent, TrainingJobs* jobs, ModelStore* store, WorkerPool* pool,
                     MeshaeServiceOptions options);
-  ~MeshaeServiceImpl() override;  // waits for watcher threads to end
+  ~MeshaeServiceImpl() override = default;  // watcher_slots_ waits for the watcher threads to end
 
   grpc::ServerUnaryReactor* Encode(grpc::CallbackServerContext* context, const meshae::v1::EncodeRequest* request,
                                    meshae::v1::EncodeResponse* response) override;
@@ -63,26 +64,9 @@ class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {
   grpc::ServerUnaryReactor* GetModel(grpc::CallbackServerContext* context, const meshae::v1::ModelRef* request,
                                      meshae::v1::ModelInfo* response) override;
 
-  // Per-call bookkeeping (request id, method, peer, start time) and the one log line at the end.
-  struct CallLog;
-  // The writer of Interpolate's and Combine's streamed items (defined in the .cc).
-  class ItemStream;
-
  private:
-  class WatchStream;
-
-  // Runs `work` (which returns the call's status) on the pool and finishes the unary call with it; answers
-  // RESOURCE_EXHAUSTED at once when the queue is full.
-  grpc::ServerUnaryReactor* RunOnPool(grpc::CallbackServerContext* context, std::shared_ptr<CallLog> log,
-                                      std::function<absl::Status()> work);
-
-  // The status of an Interpolate / Combine computation, with the items it produced.
-  absl::Status ComputeInterpolation(grpc::CallbackServerContext* context,
-                                    const meshae::v1::InterpolateRequest& request,
-                                    std::vector<meshae::v1::DecodedItem>* items) const;
-  absl::Status ComputeCombination(grpc::CallbackServerContext* context, const meshae::v1::CombineRequest& request,
-                                  std::vector<meshae::v1::DecodedItem>* items) const;
-  // A mesh input is encoded, a code input converted; `matched_template` gets the template a mesh matched.
+  // latent_handlers.cc: a mesh input is encoded, a code input converted; `matched_template` gets the template a
+  // mesh matched.
   absl::StatusOr<LatentCode> InputCode(const meshae::v1::LatentInput& input, const std::string& model,
                                        int64_t version, const std::string& template_category,
                                        const CancelCheck& cancel, const std::string& what,
@@ -91,18 +75,20 @@ class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {
   absl::Status MakeItem(const LatentCode& code, int index, double t, const std::string& template_category,
                         bool codes_only, int position_bits, const CancelCheck& cancel,
                         meshae::v1::DecodedItem* item) const;
+  absl::Status ComputeInterpolation(const meshae::v1::InterpolateRequest& request, const CancelCheck& cancel,
+                                    std::vector<meshae::v1::DecodedItem>* items) const;
+  absl::Status ComputeCombination(const meshae::v1::CombineRequest& request, const CancelCheck& cancel,
+                                  std::vector<meshae::v1::DecodedItem>* items) const;
+  // training_handlers.cc: where the data is (a server dataset, or the upload written to disk), then the job.
   absl::Status StartTraining(const meshae::v1::TrainRequest& request, meshae::v1::Operation* response) const;
 
   LatentService* latent_;
   TrainingJobs* jobs_;
   ModelStore* store_;
-  WorkerPool* pool_;
   const MeshaeServiceOptions options_;
   const BearerAuth auth_;
-
-  std::mutex watchers_mutex_;
-  std::condition_variable watchers_done_;
-  int active_watchers_ = 0;
+  const CallSetup setup_;
+  WatcherSlots watcher_slots_;
 };
 
 }  // namespace meshae::server

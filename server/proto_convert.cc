@@ -9,46 +9,27 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/common/status_macros.h"
-#include "core/mesh/draco_codec.h"
 #include "core/nn/matmul_precision.h"
+#include "core/service/model_kinds.h"
+#include "wire/draco_wire.h"
 
 namespace meshae::server {
 
 namespace pb = meshae::v1;
 
-absl::StatusOr<TriMesh> MeshFromProto(const pb::Mesh& mesh, const ConvertOptions& options, const std::string& what) {
-  const std::string& bytes = mesh.draco();
-  if (bytes.empty()) return absl::InvalidArgumentError(absl::StrCat(what, " is empty"));
-  DracoDecodeOptions draco;
-  draco.max_bytes = options.max_draco_bytes;
-  draco.limits = options.limits;
-  draco.validation.inspect.limits = options.limits;
-  if (static_cast<int64_t>(bytes.size()) > draco.max_bytes) {
-    return absl::ResourceExhaustedError(absl::StrCat(what, ": Draco data of ", bytes.size(),
-                                                     " bytes is over the server's cap of ", draco.max_bytes));
-  }
-  MESHAE_RETURN_IF_ERROR(Annotate(PrecheckDracoHeader(bytes, draco), what));
-  auto decoded = DecodeDraco(bytes, draco);
-  if (!decoded.ok()) return Annotate(decoded.status(), what);
-  return decoded;
+absl::StatusOr<IngestedMesh> MeshFromProto(const pb::Mesh& mesh, const ConvertOptions& options,
+                                           const std::string& what) {
+  return IngestDraco(mesh.draco(), options.ingest, what);
+}
+
+absl::Status CheckModelRef(const pb::ModelRef& ref) {
+  if (ref.name().empty()) return absl::InvalidArgumentError("model name is required");
+  if (ref.version() < 0) return absl::InvalidArgumentError(absl::StrCat("model version ", ref.version(), " < 0"));
+  return absl::OkStatus();
 }
 
 absl::StatusOr<int> PositionBits(const pb::DracoOptions& draco) {
-  const int bits = draco.position_bits();
-  if (bits == 0) return kDefaultPositionBits;
-  if (bits < kMinPositionBits || bits > kMaxPositionBits) {
-    return absl::InvalidArgumentError(absl::StrCat("draco.position_bits ", bits, " is outside ", kMinPositionBits,
-                                                   "..", kMaxPositionBits, " (0: the default, ",
-                                                   kDefaultPositionBits, ")"));
-  }
-  return bits;
-}
-
-absl::StatusOr<std::string> MeshToDraco(const TriMesh& mesh, int position_bits) {
-  DracoEncodeOptions options;
-  options.position_quantization_bits = position_bits;
-  options.compression_level = 0;  // sequential: keeps the template's vertex and face order
-  return EncodeDraco(mesh, options);
+  return wire::ResolvePositionBits(draco.position_bits());
 }
 
 absl::StatusOr<LatentCode> CodeFromProto(const pb::LatentCode& code, int64_t max_entries) {
@@ -142,7 +123,7 @@ pb::Operation::State OperationStateToProto(OperationState state) {
 
 namespace {
 
-// 0: `fallback`; negative: InvalidArgument naming the field.
+// 0: `fallback`; negative or not finite: InvalidArgument naming the field.
 template <typename T>
 absl::StatusOr<T> PositiveOrDefault(T value, T fallback, const char* field) {
   if constexpr (std::is_floating_point_v<T>) {
@@ -155,50 +136,41 @@ absl::StatusOr<T> PositiveOrDefault(T value, T fallback, const char* field) {
   return value == 0 ? fallback : value;
 }
 
-}  // namespace
-
-absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::AutoencoderOptions& options,
-                                                                      bool ground_truth_maps) {
-  AutoencoderTrainSettings out;
-  AutoencoderConfig& c = out.config;
-  AutoencoderTrainingOptions& t = out.training;
-  const AutoencoderConfig dc;
-  const AutoencoderTrainingOptions dt;
-  if (!options.pooling().empty()) {
-    absl::StatusOr<PoolingKind> pooling = ParsePoolingKind(options.pooling());
-    if (!pooling.ok()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("autoencoder.pooling: ", pooling.status().message()));
-    }
-    c.pooling = *pooling;
+// The kind a request names: its kind string, and for "autoencoder" the pooling of its options.
+absl::StatusOr<ModelKind> KindFromProto(const pb::TrainRequest& request) {
+  MESHAE_ASSIGN_OR_RETURN(ModelKind kind, ParseModelKind(request.kind().empty() ? "linear" : request.kind()));
+  const std::string& pooling = request.autoencoder().pooling();
+  if (pooling.empty()) return kind;
+  absl::StatusOr<PoolingKind> parsed = ParsePoolingKind(pooling);
+  if (!parsed.ok()) return absl::InvalidArgumentError(absl::StrCat("autoencoder.pooling: ", parsed.status().message()));
+  if (kind == ModelKind::kAutoencoder && *parsed == PoolingKind::kGlobal) return ModelKind::kGlobalPooling;
+  if (kind == ModelKind::kGlobalPooling && *parsed == PoolingKind::kSpectral) {
+    return absl::InvalidArgumentError("autoencoder.pooling 'spectral' contradicts kind 'global-pooling'");
   }
-  MESHAE_ASSIGN_OR_RETURN(c.latent_features, PositiveOrDefault(options.latent_features(), dc.latent_features,
-                                                               "latent_features"));
+  return kind;
+}
+
+// The network's fields of TrainRequest.autoencoder.
+absl::Status NetworkFromProto(const pb::AutoencoderOptions& options, TrainingRequest& r) {
+  AutoencoderConfig& c = r.network;
+  const AutoencoderConfig dc;
+  MESHAE_ASSIGN_OR_RETURN(const int features, PositiveOrDefault(options.latent_features(), 0, "latent_features"));
+  if (features > 0) r.latent_features = features;
   MESHAE_ASSIGN_OR_RETURN(c.width, PositiveOrDefault(options.width(), dc.width, "width"));
   MESHAE_ASSIGN_OR_RETURN(c.blocks, PositiveOrDefault(options.blocks(), dc.blocks, "blocks"));
   MESHAE_ASSIGN_OR_RETURN(c.k_eig, PositiveOrDefault(options.k_eig(), dc.k_eig, "k_eig"));
   c.dropout = options.dropout();
   c.xyz_in_code = options.xyz_in_code();
-  if (!std::isfinite(options.dropout_probability()) || options.dropout_probability() < 0 ||
-      options.dropout_probability() >= 1) {
-    return absl::InvalidArgumentError(absl::StrCat("autoencoder.dropout_probability = ", options.dropout_probability(),
-                                                   ": must be in [0, 1) (0: the default, ", dc.dropout_probability,
-                                                   ")"));
-  }
-  if (options.dropout_probability() > 0) c.dropout_probability = options.dropout_probability();
-  absl::StatusOr<int> axis = ParseRotationAxis(options.augment_rotation_axis());
-  if (!axis.ok()) return absl::InvalidArgumentError(absl::StrCat("autoencoder.augment_rotation_axis: ", axis.status().message()));
-  t.augment_rotation_axis = *axis;
-  t.augment_scale = options.augment_scale();
-  t.weight_average_decay = options.weight_average_decay();
-  if (!options.matmul_precision().empty()) {
-    absl::StatusOr<nn::MatmulPrecision> precision = nn::ParseMatmulPrecision(options.matmul_precision());
-    if (!precision.ok()) {
-      return absl::InvalidArgumentError(absl::StrCat("autoencoder.matmul_precision: ", precision.status().message()));
-    }
-    t.matmul_precision = *precision;
-  }
+  MESHAE_ASSIGN_OR_RETURN(c.dropout_probability, PositiveOrDefault(options.dropout_probability(),
+                                                                   dc.dropout_probability, "dropout_probability"));
   c.seed = options.seed();
+  return absl::OkStatus();
+}
+
+// The training fields of TrainRequest.autoencoder.
+absl::Status TrainingFromProto(const pb::AutoencoderOptions& options, TrainingRequest& r) {
+  AutoencoderTrainingOptions& t = r.training;
+  const AutoencoderTrainingOptions dt;
   MESHAE_ASSIGN_OR_RETURN(t.epochs, PositiveOrDefault(options.epochs(), dt.epochs, "epochs"));
   MESHAE_ASSIGN_OR_RETURN(t.learning_rate,
                           PositiveOrDefault(options.learning_rate(), dt.learning_rate, "learning_rate"));
@@ -206,21 +178,51 @@ absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const pb::
                           PositiveOrDefault(options.lr_step_epochs(), dt.lr_step_epochs, "lr_step_epochs"));
   MESHAE_ASSIGN_OR_RETURN(t.lr_gamma, PositiveOrDefault(options.lr_gamma(), dt.lr_gamma, "lr_gamma"));
   if (options.has_distance_loss_weight()) {
-    const double w = options.distance_loss_weight();
-    if (!std::isfinite(w) || w < 0) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("autoencoder.distance_loss_weight = ", w, ": must be finite and >= 0"));
+    MESHAE_ASSIGN_OR_RETURN(const double w, PositiveOrDefault(options.distance_loss_weight(), 0.0,
+                                                              "distance_loss_weight"));
+    r.distance_loss_weight = w;
+  }
+  absl::StatusOr<int> axis = ParseRotationAxis(options.augment_rotation_axis());
+  if (!axis.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("autoencoder.augment_rotation_axis: ", axis.status().message()));
+  }
+  t.augment_rotation_axis = *axis;
+  MESHAE_ASSIGN_OR_RETURN(t.augment_scale, PositiveOrDefault(options.augment_scale(), 0.0, "augment_scale"));
+  MESHAE_ASSIGN_OR_RETURN(t.weight_average_decay,
+                          PositiveOrDefault(options.weight_average_decay(), 0.0, "weight_average_decay"));
+  if (!options.matmul_precision().empty()) {
+    absl::StatusOr<nn::MatmulPrecision> precision = nn::ParseMatmulPrecision(options.matmul_precision());
+    if (!precision.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("autoencoder.matmul_precision: ", precision.status().message()));
     }
-    t.distance_loss_weight = w;
-  } else {
-    t.distance_loss_weight = ground_truth_maps ? 0.0 : 10.0;
+    t.matmul_precision = *precision;
   }
   t.seed = options.seed();
-  // The ranges the trainer itself checks (augment_scale, weight_average_decay, ...): refused now, not in the job.
-  if (absl::Status s = CheckAutoencoderTrainingOptions(t); !s.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat("autoencoder.", s.message()));
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<TrainingRequest> TrainingRequestFromProto(const pb::TrainRequest& request) {
+  TrainingRequest r;
+  MESHAE_ASSIGN_OR_RETURN(r.kind, KindFromProto(request));
+  if (request.k1() < 0 || request.k2() < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("k1 = ", request.k1(), ", k2 = ", request.k2(), " < 0"));
   }
-  return out;
+  if (request.k1() > 0) r.k1 = request.k1();
+  if (request.k2() > 0) r.k2 = request.k2();
+  if (!request.maps().empty()) {
+    absl::StatusOr<PointMapSource> maps = ParsePointMapSource(request.maps());
+    if (!maps.ok()) return Annotate(maps.status(), "maps");
+    r.maps = *maps;
+  }
+  r.detail = request.detail().empty() ? "none" : request.detail();
+  if (request.has_autoencoder()) {
+    r.learned_options_given = true;
+    MESHAE_RETURN_IF_ERROR(NetworkFromProto(request.autoencoder(), r));
+    MESHAE_RETURN_IF_ERROR(TrainingFromProto(request.autoencoder(), r));
+  }
+  return r;
 }
 
 void OperationToProto(const OperationStatus& status, pb::Operation* out) {
@@ -267,7 +269,7 @@ void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& vers
   };
   int rows = config_int("latent_rows");
   int cols = config_int("latent_cols");
-  if (model.basis && m.kind == "linear") {
+  if (model.basis && StoredModelKind(m).value_or(ModelKind::kAutoencoder) == ModelKind::kLinear) {
     if (rows <= 0) rows = model.basis->config.k2;
     if (cols <= 0) cols = 3;
   }

@@ -1,6 +1,8 @@
-// Conversions between the meshae.v1 messages and core types (DESIGN.md section 9: server/ is the only place that
-// sees both). Everything that comes from a client is checked here and refused with InvalidArgument (or
-// ResourceExhausted for caps) naming the field, before any core code runs on it.
+// Conversions between the meshae.v1 messages and core types (docs/design.md section 9: server/ is the only place
+// that sees both). Everything that comes from a client is checked here and refused with InvalidArgument (or
+// ResourceExhausted for caps) naming the field, before any core code runs on it; meshes go through the one ingest
+// policy (core/mesh/mesh_ingest.h), training requests become the core's TrainingRequest, resolved by
+// ResolveTraining like the lab's.
 #pragma once
 
 #include <cstdint>
@@ -11,11 +13,12 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/fmap/axiomatic_matching.h"
+#include "core/mesh/mesh_ingest.h"
 #include "core/mesh/normalization.h"
 #include "core/mesh/tri_mesh.h"
-#include "core/mesh/validation.h"
 #include "core/service/latent_service.h"
 #include "core/service/training_jobs.h"
+#include "core/service/training_request.h"
 #include "core/store/model_store.h"
 #include "meshae/v1/meshae.pb.h"
 
@@ -23,26 +26,20 @@ namespace meshae::server {
 
 // Limits applied to what clients send (from the server's flags).
 struct ConvertOptions {
-  int64_t max_draco_bytes = int64_t{64} << 20;
-  MeshLimits limits;
+  MeshIngestPolicy ingest;  // the LatentService's own (main.cc sets both from one policy)
   int64_t max_code_entries = int64_t{1} << 20;
 };
 
-constexpr int kDefaultPositionBits = 14;
-constexpr int kMinPositionBits = 8;
-// Draco 1.5.5's encoder allocates about 4 bytes per grid step (2^bits), whatever the mesh: cap what clients ask.
-constexpr int kMaxPositionBits = 24;
+// A client's mesh through the ingest policy (empty, byte cap, Draco header, hardened decode, validation; once).
+// Errors are prefixed with `what` (e.g. "mesh", "source").
+absl::StatusOr<IngestedMesh> MeshFromProto(const meshae::v1::Mesh& mesh, const ConvertOptions& options,
+                                           const std::string& what = "mesh");
 
-// Draco bytes -> mesh: empty -> InvalidArgument "<what> is empty"; the header pre-check, then the hardened
-// decoder with the byte and vertex/face caps. Errors are prefixed with `what` (e.g. "mesh", "source").
-absl::StatusOr<TriMesh> MeshFromProto(const meshae::v1::Mesh& mesh, const ConvertOptions& options,
-                                      const std::string& what = "mesh");
+// A model reference that names a model: a name and a version >= 0 (0: the newest).
+absl::Status CheckModelRef(const meshae::v1::ModelRef& ref);
 
-// 0 -> 14; otherwise 8..24, else InvalidArgument.
+// draco.position_bits: 0 -> 14; otherwise 8..24, else InvalidArgument (wire/draco_wire.h).
 absl::StatusOr<int> PositionBits(const meshae::v1::DracoOptions& draco);
-// Mesh -> Draco bytes, vertex and face order kept (Draco's sequential method), so that vertex i of a decoded
-// mesh is vertex i of its template.
-absl::StatusOr<std::string> MeshToDraco(const TriMesh& mesh, int position_bits);
 
 // rows, cols > 0, rows * cols == values_size <= max_entries, every value finite.
 absl::StatusOr<LatentCode> CodeFromProto(const meshae::v1::LatentCode& code, int64_t max_entries);
@@ -57,16 +54,12 @@ void MatchQualityToProto(const MatchQuality& quality, meshae::v1::MatchQuality* 
 void TimingsToProto(const StageSeconds& seconds, double decode_input, double encode_output,
                     meshae::v1::StageTimings* out);
 
-// TrainRequest.autoencoder -> the network and its training options, over the defaults of DESIGN.md section 7:
-// 0 (or unset) is the default of every number, an empty pooling is "spectral"; the distance-loss weight, when
-// unset, is 0 with ground-truth maps and 10 otherwise. InvalidArgument naming the field ("autoencoder.width")
-// for negative numbers, non-finite values or an unknown pooling; the upper bounds are TrainingJobs::Start's.
-struct AutoencoderTrainSettings {
-  AutoencoderConfig config;
-  AutoencoderTrainingOptions training;
-};
-absl::StatusOr<AutoencoderTrainSettings> AutoencoderSettingsFromProto(const meshae::v1::AutoencoderOptions& options,
-                                                                      bool ground_truth_maps);
+// TrainRequest -> the request ResolveTraining resolves. What the proto leaves at 0, "" or unset stays unset there
+// (the dataset's defaults) or takes the options structs' defaults; kind "autoencoder" with autoencoder.pooling
+// "global" is the global-pooling kind. InvalidArgument naming the field ("k1", "autoencoder.width") for negative
+// numbers, non-finite values and unknown names; the ranges are ResolveTraining's. The dataset label and split are
+// the caller's (they depend on where the data is).
+absl::StatusOr<TrainingRequest> TrainingRequestFromProto(const meshae::v1::TrainRequest& request);
 
 meshae::v1::Operation::State OperationStateToProto(OperationState state);
 void OperationToProto(const OperationStatus& status, meshae::v1::Operation* out);

@@ -95,7 +95,9 @@ absl::StatusOr<UploadedData> WriteInto(const pb::UploadedDataset& data, const fs
     }
     const std::string category = shape.category().empty() ? "default" : shape.category();
     MESHAE_RETURN_IF_ERROR(CheckDatasetName(category, absl::StrCat(what, ": category")));
-    MESHAE_ASSIGN_OR_RETURN(TriMesh mesh, MeshFromProto(shape.mesh(), options, what + " '" + shape.name() + "'"));
+    MESHAE_ASSIGN_OR_RETURN(const IngestedMesh ingested,
+                            MeshFromProto(shape.mesh(), options, what + " '" + shape.name() + "'"));
+    const TriMesh& mesh = ingested.mesh();
 
     if (shape.is_template()) {
       auto [it, inserted] = templates.emplace(category, shape.name());

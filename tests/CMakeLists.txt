@@ -1,5 +1,6 @@
 add_subdirectory(core)
 add_subdirectory(tools)
+add_subdirectory(wire)
 add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(integration)

@@ -26,6 +26,14 @@
 #include "client/cli/cli_common.h"
 
 namespace meshae::cli {
+
+using client::Client;
+using client::CodeFile;
+using client::EncodeResult;
+using client::ListBatchInputs;
+using client::StatusCodeName;
+using client::WriteCodeFile;
+
 namespace {
 
 struct BatchArgs {

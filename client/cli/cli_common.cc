@@ -15,6 +15,13 @@
 
 namespace meshae::cli {
 
+using client::Client;
+using client::ClientOptions;
+using client::CodeFile;
+using client::LatentInputData;
+using client::ReadCodeFile;
+using client::StatusCodeName;
+
 void AddGlobalOptions(CLI::App& app, GlobalOptions& o) {
   app.add_option("--server", o.server, "the server, HOST:PORT")->required();
   app.add_option("--token-file", o.token_file, "file holding the bearer token (surrounding whitespace ignored)")

@@ -1,5 +1,5 @@
 // Shared pieces of the `meshae` CLI: global flags, the client they make, error lines, a progress bar.
-// Flags are read only here and in each command's Register function; the library below takes ClientOptions.
+// Flags are read only here and in each command's Register function; the library below takes client::ClientOptions.
 #pragma once
 
 #include <chrono>
@@ -28,13 +28,13 @@ struct GlobalOptions {
 };
 
 void AddGlobalOptions(CLI::App& app, GlobalOptions& options);
-absl::StatusOr<std::unique_ptr<Client>> MakeClient(const GlobalOptions& options, int busy_retries = 0);
+absl::StatusOr<std::unique_ptr<client::Client>> MakeClient(const GlobalOptions& options, int busy_retries = 0);
 
 // Prints "meshae: <what>: <message> [CODE]" on stderr and returns 1.
 int Fail(const std::string& what, const absl::Status& status);
 
 // Reads a mesh file or, for a .json path, a CODE.json, as an Interpolate / Combine input.
-absl::StatusOr<LatentInputData> ReadLatentInput(const std::string& path);
+absl::StatusOr<client::LatentInputData> ReadLatentInput(const std::string& path);
 
 // A one-line progress bar on stderr: redrawn in place on a terminal, otherwise a line per 10% (and at the end).
 class ProgressBar {

@@ -7,6 +7,13 @@
 #include "core/mesh/mesh_io.h"
 
 namespace meshae::cli {
+
+using client::Client;
+using client::CodeFile;
+using client::DecodeResult;
+using client::Normalization;
+using client::ReadCodeFile;
+
 namespace {
 
 struct DecodeArgs {

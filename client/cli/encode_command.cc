@@ -4,6 +4,12 @@
 #include "client/cli/cli_common.h"
 
 namespace meshae::cli {
+
+using client::Client;
+using client::CodeFile;
+using client::EncodeResult;
+using client::WriteCodeFile;
+
 namespace {
 
 struct EncodeArgs {

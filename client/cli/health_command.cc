@@ -5,6 +5,8 @@
 
 namespace meshae::cli {
 
+using client::Client;
+
 void RegisterHealthCommand(CLI::App& app, const GlobalOptions& global, int& exit_code) {
   CLI::App* cmd = app.add_subcommand("health", "ask the server whether it is serving (exit 0 only when it is)");
   cmd->callback([&global, &exit_code] {

@@ -10,6 +10,11 @@
 #include "core/mesh/mesh_io.h"
 
 namespace meshae::cli {
+
+using client::Client;
+using client::DecodedItemData;
+using client::LatentInputData;
+
 namespace {
 
 struct InterpolateArgs {

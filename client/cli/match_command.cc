@@ -9,6 +9,10 @@
 #include "core/mesh/mesh_io.h"
 
 namespace meshae::cli {
+
+using client::Client;
+using client::MatchResultData;
+
 namespace {
 
 struct MatchArgs {

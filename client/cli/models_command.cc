@@ -11,6 +11,11 @@
 #include "client/cli/cli_common.h"
 
 namespace meshae::cli {
+
+using client::Client;
+using client::ModelInfoData;
+using client::TemplateInfoData;
+
 namespace {
 
 nlohmann::json EmbeddedJson(const std::string& text) {

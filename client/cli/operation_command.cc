@@ -8,6 +8,11 @@
 #include "client/cli/cli_common.h"
 
 namespace meshae::cli {
+
+using client::Client;
+using client::OperationData;
+using client::StatusCodeName;
+
 namespace {
 
 nlohmann::json OperationJson(const OperationData& o) {

@@ -1,5 +1,5 @@
 // meshae train --name NAME (--dataset DIR | --server-dataset NAME) [--maps gt|axiomatic] [--k1 N --k2 N]
-//              [--split S] [--detail none|template] [--kind linear|autoencoder] [--wait]
+//              [--split S] [--detail none|template] [--kind linear|autoencoder|global-pooling] [--wait]
 //              autoencoder: [--pooling spectral|global] [--epochs N] [--latent-features F] [--width C]
 //              [--blocks N] [--lr X] [--lr-step-epochs N] [--lr-gamma X] [--distance-loss-weight X] [--seed N]
 //              [--dropout] [--dropout-probability P] [--augment-rotation x|y|z] [--augment-scale S]
@@ -14,6 +14,12 @@
 #include "client/cli/cli_common.h"
 
 namespace meshae::cli {
+
+using client::AutoencoderOptionsData;
+using client::Client;
+using client::OperationData;
+using client::TrainRequestData;
+
 namespace {
 
 struct TrainArgs {
@@ -77,7 +83,9 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
   cmd->add_option("--k2", r.k2, "latent basis size (0: server default 45)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--split", r.split, "split name (server dataset: its train shapes; upload: its test shapes held out)");
   cmd->add_option("--detail", r.detail, "linear codec decoder detail")->check(CLI::IsMember({"none", "template"}));
-  cmd->add_option("--kind", r.kind, "model kind (default: linear)")->check(CLI::IsMember({"linear", "autoencoder"}));
+  // Not checked here: the server knows its kinds and answers an unknown one with the list (a thin client needs no
+  // change when the server gains a kind).
+  cmd->add_option("--kind", r.kind, "model kind: linear (default), autoencoder, global-pooling, ...");
   AutoencoderOptionsData& ae = r.autoencoder;
   cmd->add_option("--pooling", ae.pooling, "autoencoder pooling (default spectral: a k2 x F code; global: 1 x F)")
       ->check(CLI::IsMember({"spectral", "global"}));

@@ -1,13 +1,14 @@
 // Which BLAS the process runs on, and making sure it runs the right kernels.
 //
 // meshae links the system BLAS (Debian's alternatives pick OpenBLAS when libopenblas0-pthread is installed, the
-// reference BLAS otherwise; LibTorch uses the same library). Two things go wrong silently and cost 4-20x in every
-// matrix product (eigensolver, matching, DiffusionNet):
-//   - the reference BLAS is selected (libopenblas0-pthread missing): measured 6 vs 125 GFLOP/s;
+// reference BLAS otherwise; LibTorch uses the same library). Two things go wrong silently and make every matrix
+// product (eigensolver, matching, DiffusionNet) several times slower (measured: docs/benchmarks.md, "Figures
+// recorded from earlier measurements"):
+//   - the reference BLAS is selected (libopenblas0-pthread missing);
 //   - OpenBLAS's DYNAMIC_ARCH does not recognise a virtual CPU (CPUID model "Intel Xeon Processor") and falls
-//     back to its Prescott (SSE3) kernels: measured 54 GFLOP/s vs 216 with the SkylakeX kernels on this machine's
-//     AVX-512 cores. OpenBLAS only reads its override (OPENBLAS_CORETYPE) when it loads, so the fix is to set it
-//     and re-execute the program once, before anything else runs (EnsureFastMathRuntime).
+//     back to its Prescott (SSE3) kernels instead of the SkylakeX ones on AVX-512 cores. OpenBLAS only reads its
+//     override (OPENBLAS_CORETYPE) when it loads, so the fix is to set it and re-execute the program once, before
+//     anything else runs (EnsureFastMathRuntime).
 #pragma once
 
 #include <string>
@@ -33,8 +34,9 @@ std::string BetterOpenBlasCore(const BlasInfo& info);
 // when they load, and re-executes the program once (execv of /proc/self/exe, same arguments) so that it applies:
 //   - OPENBLAS_CORETYPE, when OpenBLAS runs kernels older than the CPU supports (see above);
 //   - OMP_WAIT_POLICY=PASSIVE: LibTorch's OpenMP workers otherwise spin between parallel regions, and next to
-//     OpenBLAS's own threads on a 2-core machine that made 2 intra-op threads 3-4x slower than 1 (measured:
-//     DiffusionNet train step 1.65-1.86 s vs 0.43; passive: 0.38 s, docs/benchmarks.md).
+//     OpenBLAS's own threads on a 2-core machine that made 2 intra-op threads several times slower than 1, and
+//     passive waiting as fast as 1 (measured on the DiffusionNet train step: docs/benchmarks.md, "DiffusionNet
+//     (LibTorch)").
 // Returns when nothing needed changing, after the one re-execution, or when execv failed (the program then goes on
 // as it is). MESHAE_NO_BLAS_REEXEC=1 disables it.
 void EnsureFastMathRuntime(int argc, char** argv);
@@ -46,7 +48,8 @@ void SetBlasThreads(int threads);
 // One line for the start-up log, and a warning text (empty when there is nothing to warn about): the reference
 // BLAS; OpenBLAS on kernels older than the CPU supports; or OPENBLAS_CORETYPE in the environment holding OpenBLAS
 // on its AVX2 kernels on a CPU with AVX-512 (a VM of this project had OPENBLAS_CORETYPE=Haswell set for it on an
-// AMD Zen 5, where OpenBLAS left alone picks AVX-512 kernels: float32 products 1.6x faster, docs/benchmarks.md).
+// AMD Zen 5, where OpenBLAS left alone picks AVX-512 kernels and runs float32 products faster: docs/benchmarks.md,
+// "Distance loss (L2) and memory reuse").
 std::string DescribeBlas(const BlasInfo& info);
 std::string BlasWarning(const BlasInfo& info);
 

@@ -3,10 +3,10 @@
 // Why: glibc's malloc serves blocks above its mmap threshold (dynamic, at most 32 MiB) with fresh mappings and
 // gives the free space at the top of its heaps back (trim threshold), so a training step that allocates and frees
 // the same tensors every time faults their pages in again. How much that costs depends on the host: on the AMD
-// EPYC VM of 2026-12-15 a fresh 4 KB page cost ~10 us (first touch of 100 MB ~270 ms, touching it again ~10 ms),
-// and reusing the heap took the distance loss on a 5k-vertex template from 1.2 s to 0.10 s per step (a float32
-// DiffusionNet train step ~10 %, a bfloat16 one within the noise); on the earlier Intel VMs the same settings made
-// no visible difference (docs/benchmarks.md). The cost: a process keeps up to trim_threshold_bytes of freed heap.
+// EPYC VM of 2026-12-15 fresh pages were expensive, and reusing the heap made the distance loss on a 5k-vertex
+// template many times faster per step (a float32 DiffusionNet train step somewhat faster, a bfloat16 one within
+// the noise); on the earlier Intel VMs the same settings made no visible difference (docs/benchmarks.md, "Distance
+// loss (L2) and memory reuse"). The cost: a process keeps up to trim_threshold_bytes of freed heap.
 #pragma once
 
 #include <cstddef>

@@ -1,6 +1,6 @@
 // Layout detection, splits and the Dataset accessors (core/data/dataset.h). Only directory listings, stat calls
-// and the small JSON manifests are read here: a 144-mesh GALLOP folder loads in milliseconds, and callers read
-// the meshes they need.
+// and the small JSON manifests are read here, so even a 144-mesh GALLOP folder loads quickly (docs/benchmarks.md,
+// "Figures recorded from earlier measurements"), and callers read the meshes they need.
 #include "core/data/dataset.h"
 
 #include <algorithm>

@@ -1,5 +1,5 @@
 // Ground-truth correspondence of a Dataset (core/data/dataset.h) in the two forms the rest of meshae uses:
-//   - a dense template -> shape map, the pull-back of DESIGN.md section 2: for shape s with template t,
+//   - a dense template -> shape map, the pull-back of docs/design.md section 2: for shape s with template t,
 //     template_to_shape has length #V_t and template_to_shape[v] is the vertex of s that template vertex v
 //     corresponds to (T_ts; C_st = Phi_t^T M_t Phi_s[T_ts, :]);
 //   - sparse corresponding vertex lists between two shapes of a category, for geodesic scoring.
@@ -74,7 +74,8 @@ absl::StatusOr<std::vector<int>> ReadVtsRows(const std::string& path, int index_
                                              int64_t max_bytes);
 
 // For every row of `points` (m by 3), the index of the nearest row of `candidates` (n by 3; n > 0) in Euclidean
-// distance, ties to the lowest index. Brute force: exact, and at FAUST_r sizes (5k x 5k) a few tens of ms.
+// distance, ties to the lowest index. Brute force: exact, and cheap at FAUST_r sizes (5k x 5k; docs/benchmarks.md,
+// "Figures recorded from earlier measurements").
 std::vector<int> NearestRows(const VertexMatrix& points, const VertexMatrix& candidates);
 
 }  // namespace meshae

@@ -1,24 +1,13 @@
-// Measured (tests/core/fmap/axiomatic_matching_test.cc DISABLED_FaustOrientation): FAUST_r, the first 20 pairs of
-// test_pairs.txt, NormalizeArea, ComputeMeshOperators k_eig 128, defaults otherwise (WKS 100 energies, fit at
-// k = 30, mu 1e-3 plain mask, 25 orientation descriptors), ZoomOut 30 -> 120 step 3 on 500 + 500 FPS samples.
-// Error: Dijkstra geodesic distance on the source mesh between the predicted and the true source vertex over the
-// 5000 .vts pairs, x100 / sqrt(source area). "Flips": pairs above 10, i.e. left and right swapped.
-//     orientation_weight   mean   median   flips   fit + ZoomOut per pair (2-core Xeon, shared)
-//     0 (plain WKS)        8.20    3.00     3      0.9 s
-//     0.005                3.56    2.60     1
-//     0.01                 2.88    2.63     0
-//     0.02                 2.60    2.53     0
-//     0.05 (recommended)   2.59    2.52     0      1.0-1.4 s (the joint 900-unknown solve: ~0.3 s of it)
-//     0.1                  2.78    2.55     1
-//     0.2                  3.60    2.54     1
-//     0.3                  3.85    2.57     1
-//     1                    4.38    2.53     2
-//     3                    3.99    2.51     2
-//     10                   4.20    2.54     3
-// The weight was chosen on these same pairs. Held out, pairs 21-40 (MESHAE_FAUST_SKIP=20): plain 12.78 mean /
-// 3.20 median with 7 flips, weight 0.05 4.11 / 2.15 with 2 flips. Too large a weight hurts
-// because the operators commute with the wrong map too (tr_reg_002 -> tr_reg_003 gets 32 at weight 1): they are
-// built from WKS columns, which are only approximately preserved by the true map.
+// How the orientation weight was chosen (tests/core/fmap/axiomatic_matching_test.cc DISABLED_FaustOrientation):
+// FAUST_r, the first 20 pairs of test_pairs.txt, NormalizeArea, ComputeMeshOperators k_eig 128, defaults otherwise
+// (WKS 100 energies, fit at k = 30, mu 1e-3 plain mask, 25 orientation descriptors), ZoomOut 30 -> 120 step 3 on
+// 500 + 500 FPS samples; error: Dijkstra geodesic distance on the source mesh between the predicted and the true
+// source vertex over the .vts pairs, x100 / sqrt(source area), and "flips": pairs above 10, i.e. left and right
+// swapped. Weights from 0 to 10 were tried; the mean, median and flips of each, and the time per pair, are in
+// docs/benchmarks.md, "Matching". Small weights already remove most of plain WKS's flips, and the recommended one
+// also holds on the held-out pairs 21-40 (MESHAE_FAUST_SKIP=20). Too large a weight hurts because the operators
+// commute with the wrong map too (at weight 1 one pair scores far above the flip threshold): they are built from
+// WKS columns, which are only approximately preserved by the true map.
 #include "core/fmap/axiomatic_matching.h"
 
 #include <algorithm>

@@ -1,7 +1,7 @@
-// Matching two meshes with no model (DESIGN.md section 3): WKS descriptors -> functional map -> ZoomOut.
+// Matching two meshes with no model (docs/design.md section 3): WKS descriptors -> functional map -> ZoomOut.
 // Plain WKS is intrinsic, so it cannot tell a shape from its mirror image: on humans it confuses left and right.
 // An orientation-aware term (orientation_weight > 0) resolves that; see the implementation for the method and
-// docs/benchmarks.md for its measured effect.
+// docs/benchmarks.md, "Matching", for its measured effect.
 #pragma once
 
 #include <cstdint>
@@ -34,7 +34,7 @@ struct AxiomaticMatchOptions {
   // candidate fit, each candidate is scored (MatchQuality::selection_score of the p2p map it induces at
   // k_descriptor_fit) and only the best is refined by ZoomOut. Different weights fail on different pairs (a
   // small weight lets a strong descriptor mismatch win, a large one outweighs the descriptors), so the
-  // choice among a few costs one extra fit each (~0.1-0.3 s) instead of extra ZoomOut runs.
+  // choice among a few costs one extra fit each instead of extra ZoomOut runs (docs/benchmarks.md, "Matching").
   std::vector<double> extra_orientation_weights;
 };
 
@@ -70,15 +70,16 @@ struct AxiomaticMatch {
 // solved jointly for all entries of C (SolveFunctionalMapWithOperators). A mirror image flips the sign of
 // O_i, which is what lets the fit tell a shape from its reflection. The per-face normals come from the meshes'
 // counter-clockwise winding (outward for the FAUST and synthetic meshes), not from the operators' frames.
-// The recommended orientation_weight, measured on FAUST_r (table in axiomatic_matching.cc): from 0.02 to 0.1 the
+// The recommended orientation_weight, measured on FAUST_r (docs/benchmarks.md, "Matching"): from 0.02 to 0.1 the
 // term fixes the left-right flips of plain WKS; at 0.2 and above it starts to outweigh the descriptors and
 // makes its own mistakes.
 inline constexpr double kRecommendedOrientationWeight = 0.05;
 
 // The matching meshae uses wherever the caller does not choose (meshae-lab, the server, basis building): the
 // orientation-aware fit at kRecommendedOrientationWeight, 0.5 and 2 (scored, the best refined; on the 300 FAUST_r
-// test pairs this takes the mean error from 8.03 with 0.05 alone to 5.00: docs/benchmarks.md) and ZoomOut on 500 farthest-point samples per shape
-// (exact ZoomOut costs ~10x more for a small gain; docs/benchmarks.md).
+// test pairs this clearly lowers the mean error against 0.05 alone: docs/benchmarks.md, "Matching") and ZoomOut on
+// 500 farthest-point samples per shape (exact ZoomOut costs far more for a small gain: docs/benchmarks.md,
+// "Matching" and "Figures recorded from earlier measurements").
 AxiomaticMatchOptions RecommendedAxiomaticMatchOptions();
 
 // The operators MatchAxiomatic needs under `options`: enough eigenpairs for ZoomOut's end (at least the
@@ -88,7 +89,8 @@ MeshOperatorOptions MatchingOperatorOptions(const AxiomaticMatchOptions& options
 
 // What matching needs of one shape that does not depend on the other: its WKS coefficients, orientation operators
 // and ZoomOut samples. A server prepares each template's side once per model version instead of once per request
-// (about 0.15 s of a 5k-vertex match). A side is valid only under the options it was prepared with (checked).
+// (a noticeable part of a 5k-vertex match: docs/benchmarks.md, "Figures recorded from earlier measurements"). A
+// side is valid only under the options it was prepared with (checked).
 struct MatchSide {
   AxiomaticMatchOptions options;
   int64_t num_vertices = 0;

@@ -1,4 +1,4 @@
-// The functional map solve with Laplacian commutativity (DESIGN.md section 3), in closed form row by row.
+// The functional map solve with Laplacian commutativity (docs/design.md section 3), in closed form row by row.
 //
 // Given descriptor coefficients A = Phi_s^+ D_s (k_s by d) on the source and B = Phi_t^+ D_t (k_t by d) on the
 // target, C_source_to_target (k_t by k_s, a_t = C a_s) minimises
@@ -68,10 +68,11 @@ struct OperatorCommutativityTerm {
 };
 
 // Minimises ||C A - B||^2 + mu sum_rc mask_rc C_rc^2 + (the term above) over all k_t k_s entries of C at once:
-// the normal equations form one dense SPD system of size k_t k_s (900 for k = 30: a few tens of milliseconds),
-// assembled from Kronecker identities rather than by multiplying out the k_t k_s square operator matrices.
-// With weight 0 or no operators it equals SolveFunctionalMap. InvalidArgument as SolveFunctionalMap, and for
-// operator lists of different lengths, wrong operator sizes, or a negative / non-finite weight.
+// the normal equations form one dense SPD system of size k_t k_s (900 for k = 30: cheap, see docs/benchmarks.md,
+// "Figures recorded from earlier measurements"), assembled from Kronecker identities rather than by multiplying
+// out the k_t k_s square operator matrices. With weight 0 or no operators it equals SolveFunctionalMap.
+// InvalidArgument as SolveFunctionalMap, and for operator lists of different lengths, wrong operator sizes, or a
+// negative / non-finite weight.
 absl::StatusOr<Eigen::MatrixXd> SolveFunctionalMapWithOperators(const Eigen::MatrixXd& source_coefficients,
                                                                 const Eigen::MatrixXd& target_coefficients,
                                                                 const Eigen::VectorXd& source_eigenvalues,

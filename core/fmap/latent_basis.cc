@@ -27,8 +27,8 @@ double SecondsSince(std::chrono::steady_clock::time_point start) {
 
 // Spectra's shift-invert operator: y = (W - sigma I)^-1 x through one sparse factorisation per shift. W is PSD
 // and sigma < 0, so W - sigma I is positive definite and CHOLMOD's supernodal LL^T applies: W is made of dense
-// k1 x k1 blocks, where BLAS-3 supernodes factor and solve about twice as fast as Eigen's simplicial LDL^T
-// (measured on the 80-shape FAUST graph at k1 = 48: 0.07 s vs 0.15 s per factorisation, 0.7 vs 1.35 ms per solve).
+// k1 x k1 blocks, where BLAS-3 supernodes factor and solve faster than Eigen's simplicial LDL^T (measured on the
+// 80-shape FAUST graph at k1 = 48: docs/benchmarks.md, "CLB + CCLB").
 class ShiftInvertOperator {
  public:
   using Scalar = double;
@@ -93,8 +93,9 @@ Eigenpairs DenseSmallest(const SparseMatrix& W, int k) {
   return SortAscending(solver.eigenvalues(), solver.eigenvectors(), k);
 }
 
-// Above this many rows a dense fallback (after a failed or incomplete sparse solve) would take minutes: Eigen's
-// dense symmetric solver took 180 s for 3840 rows (80 shapes at k1 = 48) on the 2-core build machine.
+// Above this many rows a dense fallback (after a failed or incomplete sparse solve) would take minutes, as Eigen's
+// dense symmetric solver did for 3840 rows (80 shapes at k1 = 48) on the 2-core build machine (docs/benchmarks.md,
+// "CLB + CCLB").
 constexpr Eigen::Index kDenseFallbackLimit = 2000;
 
 }  // namespace

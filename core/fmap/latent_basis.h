@@ -1,5 +1,5 @@
 // Consistent Latent Basis (CLB) and Canonical Consistent Latent Basis (CCLB) of a functional map network
-// (DESIGN.md section 4; Huang et al. 2019).
+// (docs/design.md section 4; Huang et al. 2019).
 //
 // CLB: Y = [Y_1; ...; Y_n] (n k1 by k1) minimising sum_(i->j) ||C_ij Y_i - Y_j||^2 subject to
 // sum_i Y_i^T Y_i = n I: the k1 eigenvectors of the block matrix W with the smallest eigenvalues, scaled by
@@ -24,8 +24,9 @@ struct LatentBasisOptions {
   int k2 = 45;  // CCLB size, <= k1
   // W of at most this many rows (n k1) is solved densely: Lanczos buys nothing there, and the dense solver
   // handles exactly repeated eigenvalues (identical shapes), which single-vector Lanczos cannot. Dense cost grows
-  // as rows^3 (180 s at 3840 rows here), so the sparse path is used above a few hundred rows; if it fails or its
-  // inertia check finds missed eigenvalues, W of up to 2000 rows is still solved densely, larger W is an error.
+  // as rows^3 (minutes at 3840 rows: docs/benchmarks.md, "CLB + CCLB"), so the sparse path is used above a few
+  // hundred rows; if it fails or its inertia check finds missed eigenvalues, W of up to 2000 rows is still solved
+  // densely, larger W is an error.
   int dense_threshold = 500;
   // Shift-invert shift, relative to the mean diagonal of W: slightly negative so W - sigma I stays positive
   // definite although W is only semi-definite (consistent maps give eigenvalue 0).
@@ -60,8 +61,8 @@ absl::StatusOr<ConsistentLatentBasis> SolveConsistentLatentBasis(const MapNetwor
 // robust to poor links between categories. The joint solve above picks the k1 directions of smallest W energy
 // over the whole network; when the template links are much worse than the maps inside a category (different
 // animals: non-isometric, matched without labels), the chosen span no longer contains each category's own most
-// consistent directions (measured on GALLOP horse + camel at k1 33 / k2 26: the horse's codec error rises from
-// 24.6 alone to 563 jointly; docs/benchmarks.md). Here instead:
+// consistent directions (measured on GALLOP horse + camel at k1 33 / k2 26: the horse's codec error is many times
+// larger jointly than alone; docs/benchmarks.md, "Category-aligned CLB (several categories)"). Here instead:
 //   1. each category's CLB is solved on its own sub-network (sum over its shapes of Y_i^T Y_i = n_c I), so each
 //      category keeps its own k2 most consistent directions, exactly as if it were alone;
 //   2. the categories' first k2 columns are aligned by one k2 by k2 rotation each, chosen to minimise the W

@@ -6,6 +6,15 @@
 
 namespace meshae {
 
+const char* CodecDetailName(CodecDetail detail) { return detail == CodecDetail::kTemplate ? "template" : "none"; }
+
+absl::StatusOr<CodecDetail> ParseCodecDetail(std::string_view name) {
+  if (name == CodecDetailName(CodecDetail::kNone)) return CodecDetail::kNone;
+  if (name == CodecDetailName(CodecDetail::kTemplate)) return CodecDetail::kTemplate;
+  return absl::InvalidArgumentError(absl::StrCat("decoder detail '", std::string(name.substr(0, 32)),
+                                                 name.size() > 32 ? "...'" : "'", " is none of none, template"));
+}
+
 absl::StatusOr<LinearSpectralCodec> LinearSpectralCodec::Create(const Eigen::MatrixXd& template_basis,
                                                                 const Eigen::VectorXd& template_mass,
                                                                 const Eigen::MatrixXd& Ytilde_t,

@@ -5,6 +5,8 @@
 //                     detail above the latent band is kept and Decode(z_t) = X_t exactly.
 #pragma once
 
+#include <string_view>
+
 #include <Eigen/Core>
 
 #include "absl/status/statusor.h"
@@ -12,6 +14,9 @@
 namespace meshae {
 
 enum class CodecDetail { kNone, kTemplate };
+const char* CodecDetailName(CodecDetail detail);  // "none", "template"
+// InvalidArgument naming the choices (quoting at most 32 characters of `name`).
+absl::StatusOr<CodecDetail> ParseCodecDetail(std::string_view name);
 
 struct LinearCodecOptions {
   int k1 = 48;

@@ -1,5 +1,5 @@
 // Exact nearest-neighbour search among the rows of a point matrix: the hot loop of fmap -> p2p conversion and
-// ZoomOut (DESIGN.md section 3), in 30-120 dimensions with ~5k points and ~5k queries per call.
+// ZoomOut (docs/design.md section 3), in 30-120 dimensions with ~5k points and ~5k queries per call.
 //
 // Two backends behind one small interface:
 //  - kBlasBruteForce (default): double precision, argmin_u ||p_u||^2 - 2 p_u . q over blocks of queries, each
@@ -11,17 +11,13 @@
 //
 // Why the default: measured with tests/core/fmap/fmap_benchmark_test.cc (DISABLED_NearestNeighborBackends;
 // build-fmap/bin/fmap_test --gtest_also_run_disabled_tests --gtest_filter='*NearestNeighborBackends*'):
-// 5000 queries among 5000 points, eigenfunction embeddings of two tessellations of one synthetic quadruped
-// (points Phi_s[:, :k] C^T with C from a nearest-position p2p, so near-ties are realistic), best of 3 per run,
-// 2-core Xeon shared with other builds; seconds at load average ~1.5 (three runs) and at ~7 (one run):
-//     dim   BLAS double          Faiss float (incl. build)   argmin mismatches float vs double
-//      30   0.10-0.11 | 0.29     0.11-0.14 | 0.45              0 / 5000
-//      60   0.15-0.17 | 0.40     0.12-0.12 | 0.61              0 / 5000
-//     120   0.21-0.25 | 0.73     0.19-0.22 | 0.92              0 / 5000
-// Float precision is enough for the argmin at these sizes (no query changed its neighbour). Speed is a tie on
-// an idle machine, but in the real hot loop, exact ZoomOut 30 -> 120 on FAUST_r (31 searches, 5k x 5k), BLAS
-// took 6.3 s and Faiss 7.2 s (float copies per call; Faiss's OpenMP threads also degrade badly when the cores
-// are shared, as the load-7 column shows). Hence the double brute force as the default.
+// 5000 queries among 5000 points in 30, 60 and 120 dimensions, eigenfunction embeddings of two tessellations of
+// one synthetic quadruped (points Phi_s[:, :k] C^T with C from a nearest-position p2p, so near-ties are
+// realistic), at low and at high load; the times are in docs/benchmarks.md, "Matching". Float precision is enough
+// for the argmin at these sizes (no query changed its neighbour). Speed is a tie on an idle machine, but in the
+// real hot loop, exact ZoomOut 30 -> 120 on FAUST_r (31 searches, 5k x 5k), BLAS is faster than Faiss (float
+// copies per call; Faiss's OpenMP threads also degrade badly when the cores are shared, as the high-load runs
+// show). Hence the double brute force as the default.
 #pragma once
 
 #include <memory>

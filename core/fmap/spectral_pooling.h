@@ -1,4 +1,4 @@
-// Spectral pooling and unpooling through a shape's canonical latent basis (DESIGN.md section 5).
+// Spectral pooling and unpooling through a shape's canonical latent basis (docs/design.md section 5).
 //
 // Pooling:   z = pinv(Ytilde_s) Phi_s[:, :k1]^T M_s F_s   (k2 by F), Phi_s M-orthonormal so Phi^T M = Phi^+.
 // Unpooling: Phi_t[:, :k1] Ytilde_t z                    (#V_t by F) onto template t.
@@ -7,8 +7,8 @@
 // is far from that (it is close to a scaled orthonormal matrix) and the result is the exact least-squares solution,
 // Phi Ytilde z the M-orthogonal projection of F onto span(Phi Ytilde). A bad map (a symmetric shape matched
 // rotated, noise) can make C_ts nearly singular, and the exact pinv then amplifies noise into codes far outside
-// anything the decoder has seen (measured: a 5-fold star matched axiomatically decoded to coordinates 4.6 per
-// vertex outside its box); the cutoff keeps such codes bounded.
+// anything the decoder has seen (measured: a 5-fold star matched axiomatically decoded to coordinates far outside
+// its box; docs/results.md, "Figures recorded from earlier measurements"); the cutoff keeps such codes bounded.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,4 +1,4 @@
-// ZoomOut (Melzi et al. 2019, DESIGN.md section 3): spectral upsampling of a functional map. From C at size
+// ZoomOut (Melzi et al. 2019, docs/design.md section 3): spectral upsampling of a functional map. From C at size
 // k_start, repeat: p2p from C at the current size, then C from that p2p at size + step; finish with a p2p at
 // k_end. Paper defaults: 30 -> 120 in 30 steps of 3.
 //
@@ -6,19 +6,13 @@
 // everything else. No index is reused: the points Phi_s[:, :k] C^T and the queries Phi_t[:, :k] both change every
 // iteration, so a brute-force GEMM (core/fmap/nearest_neighbors.h) is as good as any index here.
 //
-// Measured on FAUST_r tr_reg_000 -> tr_reg_001 (4999 / 5000 vertices, NormalizeArea, ComputeMeshOperators k_eig
-// 128; WKS fmap at k = 30, mu 1e-3, plain mask; 30 -> 120 step 3; eigensolve not counted; harness
-// tests/core/fmap/fmap_benchmark_test.cc DISABLED_ZoomOutFaust; 2-core Xeon shared with other builds, load
-// average 2-7, so times are inflated and vary by ~1.5x). Error: mean Euclidean distance on the area-normalised
-// source between mapped and true point over the 5000 .vts pairs, x100 (the WKS map alone: 3.64).
-//     exact (all vertices)               6.5-10.9 s   error 1.29
-//     FPS  300 + 300 samples             0.35 s       error 2.14
-//     FPS  500 + 500 samples             0.40-0.49 s  error 1.70
-//     FPS 1000 + 1000 samples            0.71-0.87 s  error 1.30
-//     FPS 2000 + 2000 samples            1.3-2.5 s    error 1.34
-// Exact ZoomOut spends 96% in 31 nearest-neighbour searches of 5000 x 5000 in 30..120 dimensions (~116 GFlop);
-// the sampled mode is the only way to the 0.5 s per pair target here; its final full-resolution p2p at k = 120
-// is most of what remains. Voronoi-mass weights (target_weights) measured no better than none with FPS samples.
+// Measured on FAUST_r tr_reg_000 -> tr_reg_001 (NormalizeArea, ComputeMeshOperators k_eig 128; WKS fmap at k = 30,
+// mu 1e-3, plain mask; 30 -> 120 step 3; eigensolve not counted; harness tests/core/fmap/fmap_benchmark_test.cc
+// DISABLED_ZoomOutFaust), exact and with 300 to 2000 farthest-point samples per shape: times and errors in
+// docs/benchmarks.md, "Matching". Exact ZoomOut spends nearly all its time in its 31 nearest-neighbour searches of
+// 5000 x 5000 in 30..120 dimensions; the sampled mode is the only way to the 0.5 s per pair target here, and from
+// 1000 samples on it is as accurate as the exact mode; its final full-resolution p2p at k = 120 is most of what
+// remains. Voronoi-mass weights (target_weights) measured no better than none with FPS samples.
 #pragma once
 
 #include <vector>

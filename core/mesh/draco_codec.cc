@@ -35,9 +35,9 @@ constexpr uint8_t kBitstreamMinor = 2;
 constexpr int kMaxAttributes = 16;
 
 // Coarse per-element costs of Draco 1.5.5's decoding structures, for the estimate checked against
-// DracoDecodeOptions::max_decoder_bytes. They are about twice the peak RSS measured over decodes of a 327680-face
-// icosphere (sequential and edgebreaker, positions alone and with one to four more attributes); an estimate with
-// margin, not an exact size.
+// DracoDecodeOptions::max_decoder_bytes. They are about twice the peak RSS measured over Draco's decodes of a large
+// icosphere (sequential and edgebreaker, positions alone and with more attributes; docs/benchmarks.md, "Figures
+// recorded from earlier measurements"); an estimate with margin, not an exact size.
 constexpr int64_t kSequentialBytesPerFace = 40;     // faces, the entropy-decoded index buffer
 constexpr int64_t kSequentialBytesPerPoint = 16;    // point sequence, attribute mapping
 constexpr int64_t kEdgebreakerBytesPerCorner = 32;  // corner table, opposite corners, traversal state
@@ -218,7 +218,7 @@ absl::Status CheckDeclaredCounts(std::string_view bytes, const DracoDecodeOption
 // Runs Draco's own decoder for `Base` (sequential or edgebreaker) but stops before the attribute values are decoded
 // if their declarations would make it allocate more than the budget. Draco sizes every attribute buffer from the
 // point count and the declared component count and type before reading a single value, so a small stream could
-// otherwise ask for gigabytes (600 kB declaring 600k points of 255 float64 components asks for 1.2 GB). The
+// otherwise ask for gigabytes (an example: docs/benchmarks.md, "Figures recorded from earlier measurements"). The
 // declarations sit right after the connectivity, which has been decoded (its size bounded by the header check) by
 // the time DecodePointAttributes runs.
 template <class Base>

@@ -22,8 +22,9 @@
 namespace meshae {
 
 struct DracoEncodeOptions {
-  // 1..30 (Draco's limits); 14 is Draco's own default for positions. Draco 1.5.5's encoder allocates about 4 bytes
-  // per grid step whatever the mesh size (70 MB at 24 bits, 4 GB at 30), so take high values from no client.
+  // 1..30 (Draco's limits); 14 is Draco's own default for positions. Draco 1.5.5's encoder allocates memory in
+  // proportion to the quantisation grid whatever the mesh size, gigabytes at the top of the range
+  // (docs/benchmarks.md, "Figures recorded from earlier measurements"), so take high values from no client.
   int position_quantization_bits = 14;
   // 0 (fastest) .. 10 (smallest), Draco's speed 10 - level: 0 selects the sequential method, the rest edgebreaker.
   int compression_level = 7;
@@ -48,8 +49,9 @@ struct DracoDecodeOptions {
   MeshLimits limits;                      // caps on declared and decoded vertex/face counts
   // Cap on the memory Draco's decoder is estimated to need, from the declared counts (corner tables, attribute
   // seam tables, attribute buffers), checked before it allocates them. The estimate is about twice what Draco
-  // 1.5.5 was measured to use: the default admits every positions-only mesh within the default limits (what
-  // EncodeDraco writes), and meshes with one more attribute, such as normals, up to about 3.5M faces.
+  // 1.5.5 was measured to use (docs/benchmarks.md, "Figures recorded from earlier measurements"): the default
+  // admits every positions-only mesh within the default limits (what EncodeDraco writes), and meshes with one more
+  // attribute, such as normals, up to about 3.5M faces.
   int64_t max_decoder_bytes = int64_t{1} << 30;
   ValidationPolicy validation;            // applied to the decoded mesh
 };

@@ -1,7 +1,7 @@
 // Normalisations of mesh coordinates.
-// - Area normalisation (before any spectral work, DESIGN.md section 2): translate by the area-weighted centroid,
-//   scale by 1/sqrt(total area), so that the normalised surface has area 1. The transform is returned so that a
-//   decoded mesh can be put back into the caller's frame.
+// - Area normalisation (before any spectral work, docs/design.md section 2): translate by the area-weighted
+//   centroid, scale by 1/sqrt(total area), so that the normalised surface has area 1. The transform is returned so
+//   that a decoded mesh can be put back into the caller's frame.
 // - Box normalisation (the paper's reconstruction metric): map a per-category bounding box onto [-1, 1]^3.
 #pragma once
 
@@ -45,8 +45,9 @@ BoundingBox BoundsOf(const std::vector<const VertexMatrix*>& shapes);
 // How a box is mapped onto [-1, 1].
 //   kUniform  x' = (x - centre) / h, h the largest half-extent of the box: one scale for all axes, so shapes keep
 //             their proportions and the longest axis spans [-1, 1]. The default: the paper's metric box, and the
-//             reading under which its FAUST figures are reachable at all (measured: per axis, a shape's own
-//             48-eigenvector projection already scores ~11 on FAUST_r, uniform ~5-6; docs/benchmarks.md).
+//             reading under which its FAUST figures are reachable at all (measured: per axis, even a shape's own
+//             48-eigenvector projection on FAUST_r scores well above them, uniform about at them;
+//             docs/benchmarks.md, "Linear spectral codec").
 //   kPerAxis  x' = 2 (x - min) / (max - min) - 1 per axis: every axis spans [-1, 1] (stretches flat axes).
 // An axis of zero extent maps to 0 (per axis), a box of zero extent maps everything to 0.
 enum class BoxScaling { kUniform, kPerAxis };

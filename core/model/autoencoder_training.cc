@@ -76,15 +76,31 @@ double LearningRate(const AutoencoderTrainingOptions& o, int epoch) {
 }  // namespace
 
 absl::Status CheckAutoencoderTrainingOptions(const AutoencoderTrainingOptions& o) {
-  if (o.epochs < 0) return absl::InvalidArgumentError(absl::StrCat("epochs must be >= 0, got ", o.epochs));
-  if (!(o.learning_rate > 0) || !std::isfinite(o.learning_rate)) return absl::InvalidArgumentError("learning rate must be > 0");
-  if (!(o.beta1 >= 0 && o.beta1 < 1 && o.beta2 >= 0 && o.beta2 < 1)) return absl::InvalidArgumentError("Adam betas must be in [0, 1)");
-  if (!(o.lr_gamma > 0) || !std::isfinite(o.lr_gamma)) return absl::InvalidArgumentError("lr gamma must be > 0");
-  if (!(o.distance_loss_weight >= 0) || !std::isfinite(o.distance_loss_weight)) {
-    return absl::InvalidArgumentError("distance loss weight must be >= 0");
+  if (o.epochs < 1 || o.epochs > kMaxTrainingEpochs) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("epochs: need 1 <= epochs <= ", kMaxTrainingEpochs, ", got ", o.epochs));
   }
-  if (o.distance_loss_max_vertices < 2) return absl::InvalidArgumentError("distance loss needs at least 2 vertices");
-  if (o.checkpoint_every < 1) return absl::InvalidArgumentError("checkpoint_every must be >= 1");
+  if (!(o.learning_rate > 0) || !std::isfinite(o.learning_rate)) {
+    return absl::InvalidArgumentError(absl::StrCat("learning_rate: must be finite and > 0, got ", o.learning_rate));
+  }
+  if (!(o.beta1 >= 0 && o.beta1 < 1 && o.beta2 >= 0 && o.beta2 < 1)) {
+    return absl::InvalidArgumentError("Adam betas must be in [0, 1)");
+  }
+  if (o.lr_step_epochs < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("lr_step_epochs: must be >= 0, got ", o.lr_step_epochs));
+  }
+  if (!(o.lr_gamma > 0) || !std::isfinite(o.lr_gamma)) {
+    return absl::InvalidArgumentError(absl::StrCat("lr_gamma: must be finite and > 0, got ", o.lr_gamma));
+  }
+  if (!(o.distance_loss_weight >= 0) || !std::isfinite(o.distance_loss_weight)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("distance_loss_weight: must be finite and >= 0, got ", o.distance_loss_weight));
+  }
+  if (o.distance_loss_max_vertices < 2) {
+    return absl::InvalidArgumentError("distance_loss_max_vertices: need at least 2");
+  }
+  if (o.checkpoint_every < 1) return absl::InvalidArgumentError("checkpoint_every: must be >= 1");
+  if (o.threads < 0) return absl::InvalidArgumentError(absl::StrCat("threads: must be >= 0, got ", o.threads));
   if (o.augment_rotation_axis < -1 || o.augment_rotation_axis > 2) {
     return absl::InvalidArgumentError(
         absl::StrCat("augment_rotation_axis must be 0, 1, 2 (x, y, z) or -1 (off), got ", o.augment_rotation_axis));

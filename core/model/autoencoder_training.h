@@ -39,8 +39,11 @@ struct AutoencoderExample {
   VertexMatrix target;                       // #V_t by 3: the shape on the template's vertices, X_s[T_ts]
 };
 
+// Epochs a training may ask for (a request's cap: 100000 epochs of one shape is already days).
+inline constexpr int kMaxTrainingEpochs = 100000;
+
 struct AutoencoderTrainingOptions {
-  int epochs = 150;
+  int epochs = 150;  // 1..kMaxTrainingEpochs
   double learning_rate = 1e-3;
   double beta1 = 0.9, beta2 = 0.99;
   int lr_step_epochs = 50;  // lr x lr_gamma every this many epochs (0: constant)
@@ -94,8 +97,8 @@ struct TrainingReport {
   double seconds_per_step = 0;
 };
 
-// InvalidArgument naming the first option out of range (the checks TrainAutoencoder starts with; the server runs
-// them on a Train request before it queues the job).
+// InvalidArgument naming the first option out of range: the one check of these options, which ResolveTraining
+// (core/service/training_request.h) runs on every request and TrainAutoencoder on its arguments.
 absl::Status CheckAutoencoderTrainingOptions(const AutoencoderTrainingOptions& options);
 
 // "x", "y", "z" -> 0, 1, 2 and "" -> -1 (off), for AutoencoderTrainingOptions::augment_rotation_axis;

@@ -35,14 +35,7 @@ struct NetworkShape {
 
 absl::Status CheckOptions(const Dataset& dataset, const std::vector<int>& shapes, const BasisBuildOptions& options) {
   if (shapes.empty()) return absl::InvalidArgumentError("no shapes to build a latent basis from");
-  if (options.k1 < 1 || options.k2 < 1 || options.k2 > options.k1) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("need 1 <= k2 <= k1, got k1 = ", options.k1, ", k2 = ", options.k2));
-  }
-  if (options.template_k_eig < options.k1) {
-    return absl::InvalidArgumentError(absl::StrCat("template_k_eig ", options.template_k_eig, " is below k1 ",
-                                                   options.k1));
-  }
+  MESHAE_RETURN_IF_ERROR(CheckBasisBuildOptions(options));
   std::set<int> seen;
   for (int s : shapes) {
     if (s < 0 || s >= static_cast<int>(dataset.shapes.size())) {
@@ -113,6 +106,19 @@ MeshOperatorOptions TemplateOperatorOptions(const BasisBuildOptions& options) {
   ops.k_eig = std::max({ops.k_eig, options.k1, options.template_k_eig});
   ops.compute_gradients = true;
   return ops;
+}
+
+absl::Status CheckBasisBuildOptions(const BasisBuildOptions& options) {
+  if (options.k1 < 1 || options.k2 < 1 || options.k2 > options.k1 || options.k1 > kMaxBasisSize) {
+    return absl::InvalidArgumentError(absl::StrCat("need 1 <= k2 <= k1 <= ", kMaxBasisSize, ", got k1 = ", options.k1,
+                                                   ", k2 = ", options.k2));
+  }
+  if (options.template_k_eig < options.k1) {
+    return absl::InvalidArgumentError(absl::StrCat("template_k_eig ", options.template_k_eig, " is below k1 ",
+                                                   options.k1));
+  }
+  if (options.threads < 1) return absl::InvalidArgumentError(absl::StrCat("threads ", options.threads, " < 1"));
+  return absl::OkStatus();
 }
 
 absl::StatusOr<BuiltBasis> BuildLatentBasis(const Dataset& dataset, const std::vector<int>& requested_shapes,

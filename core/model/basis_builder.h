@@ -50,6 +50,12 @@ struct BasisBuildOptions {
   OperatorCache* cache = nullptr;
 };
 
+// The largest k1 a build accepts: the eigensolves and the dense k1 x k1 blocks of the map network grow fast past it.
+inline constexpr int kMaxBasisSize = 512;
+
+// InvalidArgument naming the option: need 1 <= k2 <= k1 <= kMaxBasisSize, template_k_eig >= k1, threads >= 1.
+absl::Status CheckBasisBuildOptions(const BasisBuildOptions& options);
+
 struct BasisBuildProgress {
   std::string stage;  // "operators" (reading included), "maps", "basis"
   int64_t step = 0;   // 1-based within the stage

@@ -165,10 +165,11 @@ torch::Tensor DiffusionNetBlockImpl::forward(const torch::Tensor& x, const Opera
 }
 
 // The same block with bfloat16 products (core/nn/matmul_precision.h). Casting a #V by C tensor costs about as much
-// as a bfloat16 product with it (measured: ~0.9 ms for 5000 x 384 either way, one core), so each activation is
-// cast once and kept in the precision its consumers want: x and x_d in bfloat16 for the products and the MLP's
-// input, x_d also in float32 for the gradient kernel; the MLP's hidden layers stay bfloat16 (bias added there, as
-// autocast does) and only its output returns to float32 for the residual sum.
+// as a bfloat16 product with it (measured for 5000 x 384 on one core: docs/benchmarks.md, "DiffusionNet
+// (LibTorch)"), so each activation is cast once and kept in the precision its consumers want: x and x_d in
+// bfloat16 for the products and the MLP's input, x_d also in float32 for the gradient kernel; the MLP's hidden
+// layers stay bfloat16 (bias added there, as autocast does) and only its output returns to float32 for the
+// residual sum.
 torch::Tensor DiffusionNetBlockImpl::ForwardBFloat16(const torch::Tensor& x, const OperatorTensors& ops) {
   const torch::Tensor x_bf16 = x.to(kBF16);
   const torch::Tensor x_diffused_bf16 = diffusion->ForwardBFloat16(x_bf16, ops);
@@ -184,7 +185,8 @@ torch::Tensor DiffusionNetBlockImpl::ForwardBFloat16(const torch::Tensor& x, con
     }
   }
   // (Measured: computing the last linear layer in float32 instead, so that the block's update is not rounded to
-  // 8 bits, changed the FAUST_r model's bfloat16 score by 0.03 %: the rounding inside dominates.)
+  // 8 bits, left the FAUST_r model's bfloat16 score all but unchanged: the rounding inside dominates; docs/results.md,
+  // "Figures recorded from earlier measurements".)
   return x + h.to(torch::kFloat32);
 }
 

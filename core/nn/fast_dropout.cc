@@ -11,7 +11,8 @@ namespace meshae::nn {
 namespace {
 
 // Element i keeps its value when fmix32(i * golden + key) >= threshold: murmur3's 32-bit finaliser is a bijection
-// with full avalanche, and 32-bit multiplies vectorise (measured: 12x faster than a scalar 64-bit splitmix).
+// with full avalanche, and 32-bit multiplies vectorise (measured: much faster than a scalar 64-bit splitmix;
+// docs/benchmarks.md, "Dropout").
 __attribute__((target_clones("avx512f", "avx2", "default")))
 void MaskRange(int64_t begin, int64_t end, uint32_t key, uint64_t threshold, float scale, float* out) {
   for (int64_t i = begin; i < end; ++i) {

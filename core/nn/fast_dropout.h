@@ -1,10 +1,10 @@
 // Dropout whose mask comes from a counter-based hash instead of LibTorch's CPU Bernoulli sampler.
 //
 // Why: LibTorch's CPU dropout draws one Bernoulli sample at a time from a serial generator. For the FAUST
-// autoencoder with dropout on (16 layers of #V x 128 per step) a 0.36 s training step became 0.82 s
-// (measured; docs/benchmarks.md). Here one 64-bit seed is drawn from LibTorch's default
-// generator per call (so torch::manual_seed still makes runs reproducible and resumable), and element i keeps
-// its value when a 32-bit hash of (i, seed) says so: independent, vectorised, parallel, ~1 ns per element.
+// autoencoder with dropout on (16 layers of #V x 128 per step) it made the training step much slower. Here one
+// 64-bit seed is drawn from LibTorch's default generator per call (so torch::manual_seed still makes runs
+// reproducible and resumable), and element i keeps its value when a 32-bit hash of (i, seed) says so:
+// independent, vectorised, parallel and cheap (both measured: docs/benchmarks.md, "Dropout").
 // (Indices wrap at 2^32 elements: a tensor that large would repeat its mask; the network's are ~10^6.)
 //
 // Semantics are those of torch::nn::Dropout: in training, each element is zeroed with probability p and the

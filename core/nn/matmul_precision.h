@@ -1,12 +1,13 @@
 // The precision of the DiffusionNet blocks' matrix products (like torch.set_float32_matmul_precision).
 //
-// float32 (the default): every product in float32, the numerics DESIGN.md section 6 describes.
+// float32 (the default): every product in float32, the numerics docs/design.md section 6 describes.
 // bfloat16: the large products of the blocks (spectral projections, the gradient features' 2C x 2C map, the MLPs)
 // take bfloat16 inputs with float32 accumulation and give float32 results; parameters, optimiser state, residual
 // sums, biases, the first and last linear layers, pooling and unpooling stay float32 (the mixed precision of
-// PyTorch's CPU autocast). On CPUs with AMX or AVX-512 BF16, LibTorch's oneDNN runs those products ~10x faster
-// than float32 SGEMM (docs/benchmarks.md); elsewhere bfloat16 is emulated and slower, so the setters warn. Inputs
-// are rounded to 8 significant bits (~0.4 % relative): docs/results.md measures what that does to training.
+// PyTorch's CPU autocast). On CPUs with AMX or AVX-512 BF16, LibTorch's oneDNN runs those products many times
+// faster than float32 SGEMM (docs/benchmarks.md, "DiffusionNet (LibTorch)"); elsewhere bfloat16 is emulated and
+// slower, so the setters warn. Inputs are rounded to 8 significant bits (~0.4 % relative): docs/results.md
+// measures what that does to training.
 //
 // Torch-free so that options structs and reports can name it. The setting is a process default plus an optional
 // per-thread override (a training job in the server can run in bfloat16 beside float32 inference); LibTorch's

@@ -1,4 +1,4 @@
-// A mesh's DiffusionNet operators as LibTorch tensors (DESIGN.md section 6). core/spectral computes them in
+// A mesh's DiffusionNet operators as LibTorch tensors (docs/design.md section 6). core/spectral computes them in
 // double once per mesh (and caches them); this converts them once to float32 tensors in the layouts the network's
 // hot loops want, so a training loop that visits a mesh every epoch never converts again.
 #pragma once
@@ -21,13 +21,15 @@ struct OperatorTensors {
   // (core/nn/matmul_precision.h); otherwise undefined and the network casts per product.
   torch::Tensor evecs_bf16, evecs_t_mass_bf16;
   // gradX stacked over gradY: one sparse (2 #V) by #V matrix, so that both gradient components come from one
-  // sparse product (measured: one stacked COO product is faster than two, and COO beats CSR here).
+  // sparse product (measured: one stacked COO product is faster than two, and COO beats CSR here;
+  // docs/benchmarks.md, "DiffusionNet (LibTorch)").
   torch::Tensor gradients;
   // The same two operators for the CPU kernel the network uses (GradientProduct below), over the union of their
   // sparsity patterns (both are the 1-ring of L): CSR rows of [gradX | gradY] with the two values of an entry side
   // by side, and the same for the transpose (the backward product). Measured on a 5k-vertex mesh, C = 128: the
-  // stacked COO torch::mm took 7.3 ms forward and its backward transposes and re-coalesces the matrix every step;
-  // this kernel reads each neighbour row once for both components.
+  // stacked COO torch::mm is slower forward and its backward transposes and re-coalesces the matrix every step;
+  // this kernel reads each neighbour row once for both components (docs/benchmarks.md, "DiffusionNet
+  // (LibTorch)").
   torch::Tensor gradient_row_offsets;    // #V + 1, int64
   torch::Tensor gradient_columns;        // nnz, int64
   torch::Tensor gradient_values;         // nnz by 2 (x, y), float

@@ -1,10 +1,10 @@
 // An exponential moving average of a module's parameters (Polyak averaging), for training with noisy steps.
 //
 // Why: batch-1 Adam at a constant learning rate keeps moving around a minimum by about one step; the average of
-// the recent weights sits nearer its centre (how much that buys depends on the learning rate: at FAUST_r's final
-// 5e-5 little, 1.63 -> 1.62 in the paper's metric; after the paper's schedule, ending at 3.4e-4, 1.71 -> 1.63).
-// While the weights still move fast it hurts: averaging weights that drift shrinks the output (GALLOP at epoch 34,
-// lr 7e-4: 1.5 % too small on every shape, 2.76 vs 2.22 on camel; docs/results.md). After every
+// the recent weights sits nearer its centre (how much that buys depends on the learning rate: little at FAUST_r's
+// final 5e-5, more after the paper's schedule, which ends at 3.4e-4). While the weights still move fast it hurts:
+// averaging weights that drift shrinks the output (GALLOP at epoch 34, lr 7e-4: every shape too small, a worse
+// score than the last weights). The figures: docs/results.md, "Training options in short". After every
 // optimiser step Update() sets avg = decay avg + (1 - decay) w; CopyInto() writes the average into the
 // parameters (at the end of training). The average starts at the parameters it was built from.
 #pragma once

@@ -1,6 +1,6 @@
 #include "core/service/latent_service.h"
 
-#include "core/service/model_trainer.h"
+#include "core/service/codec_loader.h"
 
 #include <algorithm>
 #include <cmath>
@@ -83,10 +83,10 @@ MeshOperatorOptions LatentService::OperatorOptionsFor(const SavedBasis* basis, i
   return ops;
 }
 
-absl::StatusOr<LatentService::PreparedMesh> LatentService::Prepare(const TriMesh& mesh,
+absl::StatusOr<LatentService::PreparedMesh> LatentService::Prepare(const IngestedMesh& ingested,
                                                                    const MeshOperatorOptions& op_options,
                                                                    const char* which) const {
-  if (absl::Status s = ValidateMesh(mesh, options_.validation); !s.ok()) return Annotate(s, which);
+  const TriMesh& mesh = ingested.mesh();
   if (mesh.num_vertices() <= op_options.k_eig) {
     return absl::InvalidArgumentError(absl::StrCat(which, ": ", mesh.num_vertices(),
                                                    " vertices; matching needs more than ", op_options.k_eig,
@@ -106,6 +106,13 @@ absl::StatusOr<LatentService::PreparedMesh> LatentService::Prepare(const TriMesh
 
 absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int64_t version, const TriMesh& mesh,
                                                    const std::string& template_category,
+                                                   const CancelCheck& cancel) const {
+  MESHAE_ASSIGN_OR_RETURN(const IngestedMesh ingested, IngestMesh(mesh, options_.ingest, "input mesh"));
+  return Encode(model, version, ingested, template_category, cancel);
+}
+
+absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int64_t version,
+                                                   const IngestedMesh& mesh, const std::string& template_category,
                                                    const CancelCheck& cancel) const {
   Stopwatch total, stage;
   MESHAE_RETURN_IF_ERROR(Check(cancel));
@@ -225,6 +232,14 @@ absl::StatusOr<LatentCode> LatentService::Combine(const std::vector<LatentCode>&
 }
 
 absl::StatusOr<MatchResult> LatentService::Match(const TriMesh& source, const TriMesh& target,
+                                                 const std::string& model, int64_t version,
+                                                 const CancelCheck& cancel) const {
+  MESHAE_ASSIGN_OR_RETURN(const IngestedMesh s, IngestMesh(source, options_.ingest, "source mesh"));
+  MESHAE_ASSIGN_OR_RETURN(const IngestedMesh t, IngestMesh(target, options_.ingest, "target mesh"));
+  return Match(s, t, model, version, cancel);
+}
+
+absl::StatusOr<MatchResult> LatentService::Match(const IngestedMesh& source, const IngestedMesh& target,
                                                  const std::string& model, int64_t version,
                                                  const CancelCheck& cancel) const {
   Stopwatch total, stage;

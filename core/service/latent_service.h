@@ -1,8 +1,8 @@
-// What the server does, without gRPC (DESIGN.md section 9): Encode, Decode, Combine (interpolation is a
+// What the server does, without gRPC (docs/design.md section 9): Encode, Decode, Combine (interpolation is a
 // combination), Match, over the models of a ModelStore. server/ translates protobuf and gRPC status to and from
 // these calls; tests drive them directly.
 //
-// Encode of a mesh: validate -> area-normalise -> operators (OperatorCache, keyed by content) -> match to each
+// Encode of a mesh: ingest (core/mesh/mesh_ingest.h, once) -> area-normalise -> operators (OperatorCache, keyed by content) -> match to each
 // template of the model (axiomatic: WKS + orientation + ZoomOut; learned features once a model has them) and keep
 // the best by MatchQuality::selection_score -> Ytilde_s = C_ts Ytilde_t -> the model's encoder -> z.
 // Decode: z -> the model's decoder on a template -> optional de-normalisation.
@@ -24,9 +24,9 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/fmap/axiomatic_matching.h"
+#include "core/mesh/mesh_ingest.h"
 #include "core/mesh/normalization.h"
 #include "core/mesh/tri_mesh.h"
-#include "core/mesh/validation.h"
 #include "core/model/latent_codec.h"
 #include "core/nn/matmul_precision.h"
 #include "core/spectral/operator_cache.h"
@@ -76,14 +76,16 @@ struct MatchResult {
 };
 
 struct LatentServiceOptions {
-  ValidationPolicy validation;   // applied to every input mesh (caps included)
+  // Applied once to every mesh that is not yet an IngestedMesh (caps included); the server ingests its requests'
+  // meshes under this same policy.
+  MeshIngestPolicy ingest;
   AxiomaticMatchOptions match = RecommendedAxiomaticMatchOptions();
   int eigensolver_threads = 1;
   // Codes larger than this many entries are refused (a code is k2 by F: 45 x 22 for the FAUST autoencoder).
   int64_t max_code_entries = 1 << 20;
   int max_combination_inputs = 256;
   // The autoencoders' products: unset, each model in the precision it was trained in (CodecLoadOptions in
-  // model_trainer.h); set, every model in this one.
+  // codec_loader.h); set, every model in this one.
   std::optional<nn::MatmulPrecision> matmul_precision;
 };
 
@@ -93,8 +95,11 @@ class LatentService {
   LatentService(ModelStore* store, OperatorCache* cache, LatentServiceOptions options = {});
 
   // `mesh` in the caller's coordinates. `template_category` empty: every template is tried. NotFound for an
-  // unknown model, version or category; InvalidArgument for a mesh the validation refuses or too small to
-  // match (fewer vertices than the matching needs eigenpairs); errors of the pipeline stages otherwise.
+  // unknown model, version or category; InvalidArgument for a mesh too small to match (fewer vertices than the
+  // matching needs eigenpairs); errors of the pipeline stages otherwise.
+  absl::StatusOr<EncodeResult> Encode(const std::string& model, int64_t version, const IngestedMesh& mesh,
+                                      const std::string& template_category, const CancelCheck& cancel) const;
+  // The same for a mesh not yet ingested: options().ingest's validation first (InvalidArgument naming the issue).
   absl::StatusOr<EncodeResult> Encode(const std::string& model, int64_t version, const TriMesh& mesh,
                                       const std::string& template_category, const CancelCheck& cancel) const;
 
@@ -114,6 +119,8 @@ class LatentService {
   absl::StatusOr<LatentCode> Combine(const std::vector<LatentCode>& codes, const std::vector<double>& weights) const;
 
   // Both meshes in any frame; `model` may be empty (axiomatic matching, no model involved).
+  absl::StatusOr<MatchResult> Match(const IngestedMesh& source, const IngestedMesh& target, const std::string& model,
+                                    int64_t version, const CancelCheck& cancel) const;
   absl::StatusOr<MatchResult> Match(const TriMesh& source, const TriMesh& target, const std::string& model,
                                     int64_t version, const CancelCheck& cancel) const;
 
@@ -140,7 +147,7 @@ class LatentService {
     std::shared_ptr<const MeshOperators> ops;
     bool cached = false;
   };
-  absl::StatusOr<PreparedMesh> Prepare(const TriMesh& mesh, const MeshOperatorOptions& op_options,
+  absl::StatusOr<PreparedMesh> Prepare(const IngestedMesh& mesh, const MeshOperatorOptions& op_options,
                                        const char* which) const;
   // `encoder_k_eig` > 0: the model's encoder is learned and runs DiffusionNet on the input (that many
   // eigenpairs, and gradient operators).

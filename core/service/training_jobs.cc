@@ -1,9 +1,6 @@
 #include "core/service/training_jobs.h"
 
 #include <exception>
-
-#include <cmath>
-#include <filesystem>
 #include <random>
 #include <utility>
 
@@ -13,43 +10,12 @@
 #include "core/common/status_macros.h"
 #include "core/common/utc_time.h"
 #include "core/data/dataset.h"
-#include "core/service/model_trainer.h"
 
 namespace meshae {
 namespace {
 
 double SecondsBetween(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
-}
-
-// The bounds TrainAutoencoder would check later, checked before the job is queued (and a cap on epochs).
-absl::Status CheckTrainingOptions(const AutoencoderTrainingOptions& o) {
-  if (o.epochs < 1 || o.epochs > kMaxTrainingEpochs) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("epochs: need 1 <= epochs <= ", kMaxTrainingEpochs, ", got ", o.epochs));
-  }
-  if (!(o.learning_rate > 0) || !std::isfinite(o.learning_rate)) {
-    return absl::InvalidArgumentError(absl::StrCat("learning_rate: must be finite and > 0, got ", o.learning_rate));
-  }
-  if (o.lr_step_epochs < 0) {
-    return absl::InvalidArgumentError(absl::StrCat("lr_step_epochs: must be >= 0, got ", o.lr_step_epochs));
-  }
-  if (!(o.lr_gamma > 0) || !std::isfinite(o.lr_gamma)) {
-    return absl::InvalidArgumentError(absl::StrCat("lr_gamma: must be finite and > 0, got ", o.lr_gamma));
-  }
-  if (!(o.distance_loss_weight >= 0) || !std::isfinite(o.distance_loss_weight)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("distance_loss_weight: must be finite and >= 0, got ", o.distance_loss_weight));
-  }
-  if (!(o.beta1 >= 0 && o.beta1 < 1 && o.beta2 >= 0 && o.beta2 < 1)) {
-    return absl::InvalidArgumentError("Adam betas must be in [0, 1)");
-  }
-  if (o.distance_loss_max_vertices < 2) {
-    return absl::InvalidArgumentError("distance_loss_max_vertices: need at least 2");
-  }
-  if (o.checkpoint_every < 1) return absl::InvalidArgumentError("checkpoint_every: must be >= 1");
-  if (o.resume && o.checkpoint_dir.empty()) return absl::InvalidArgumentError("resume needs a checkpoint directory");
-  return absl::OkStatus();
 }
 
 }  // namespace
@@ -70,30 +36,32 @@ TrainingJobs::TrainingJobs(ModelStore* store, OperatorCache* cache, TrainingJobs
 
 TrainingJobs::~TrainingJobs() { Shutdown(); }
 
-absl::StatusOr<OperationStatus> TrainingJobs::Start(TrainSpec spec) {
-  MESHAE_RETURN_IF_ERROR(CheckModelName(spec.model_name));
-  if (spec.kind == kLinearKind) {
-    if (spec.detail != "none" && spec.detail != "template") {
-      return absl::InvalidArgumentError(absl::StrCat("detail '", spec.detail, "': expected none or template"));
-    }
-  } else if (spec.kind == kAutoencoderKind) {
-    if (spec.detail != "none") {
-      return absl::InvalidArgumentError(
-          absl::StrCat("detail '", spec.detail, "': only linear models have a decoder detail"));
-    }
-    MESHAE_RETURN_IF_ERROR(CheckAutoencoderConfig(spec.autoencoder));
-    MESHAE_RETURN_IF_ERROR(CheckTrainingOptions(spec.training));
-  } else {
-    return absl::InvalidArgumentError(absl::StrCat("model kind '", spec.kind,
-                                                   "' cannot be trained by this server (supported: linear, "
-                                                   "autoencoder)"));
-  }
-  if (spec.dataset_dir.empty()) return absl::InvalidArgumentError("no training data");
-  if (spec.build.k1 < 1 || spec.build.k2 < 1 || spec.build.k2 > spec.build.k1 || spec.build.k1 > 512) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("need 1 <= k2 <= k1 <= 512, got k1 = ", spec.build.k1, ", k2 = ", spec.build.k2));
-  }
+absl::StatusOr<OperationStatus> TrainingJobs::Start(TrainJobRequest request) {
   auto job = std::make_shared<Job>();
+  absl::Status resolved = CheckModelName(request.model_name);
+  if (resolved.ok() && request.dataset_dir.empty()) resolved = absl::InvalidArgumentError("no training data");
+  if (resolved.ok()) {
+    absl::StatusOr<Dataset> dataset = LoadDataset(request.dataset_dir);
+    if (dataset.ok()) {
+      job->dataset = *std::move(dataset);
+    } else {
+      resolved = Annotate(dataset.status(), request.dataset_description.empty() ? request.dataset_dir
+                                                                                : request.dataset_description);
+    }
+  }
+  if (resolved.ok()) {
+    absl::StatusOr<ModelTrainingSpec> spec = ResolveTraining(request.training, job->dataset);
+    if (spec.ok()) job->spec = *std::move(spec); else resolved = spec.status();
+  }
+  job->request = std::move(request);
+  absl::StatusOr<OperationStatus> queued = resolved.ok() ? Queue(job) : absl::StatusOr<OperationStatus>(resolved);
+  if (!queued.ok() && job->request.remove_dataset_dir_when_done) {
+    (void)RemoveDirectoryRecursively(job->request.dataset_dir);  // costs only disk space if it fails
+  }
+  return queued;
+}
+
+absl::StatusOr<OperationStatus> TrainingJobs::Queue(std::shared_ptr<Job> job) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (shutting_down_) return absl::UnavailableError("the server is shutting down");
   if (static_cast<int>(queue_.size()) >= options_.max_queued) {
@@ -102,12 +70,11 @@ absl::StatusOr<OperationStatus> TrainingJobs::Start(TrainSpec spec) {
   }
   std::random_device rd;
   job->status.id = absl::StrFormat("op-%d-%08x", next_id_++, rd());
-  job->status.model_name = spec.model_name;
+  job->status.model_name = job->request.model_name;
   job->status.stage = "queued";
   job->status.created_utc = UtcTimestamp();
   job->status.revision = 1;
   job->started = job->stage_started = std::chrono::steady_clock::now();
-  job->spec = std::move(spec);
   jobs_[job->status.id] = job;
   queue_.push_back(job);
   changed_.notify_all();
@@ -231,34 +198,21 @@ void TrainingJobs::Run(const std::shared_ptr<Job>& job) {
   } catch (const std::exception& e) {
     status = absl::InternalError(absl::StrCat("training failed: ", e.what()));
   }
-  if (job->spec.remove_dataset_dir_when_done) {
+  if (job->request.remove_dataset_dir_when_done) {
     // A failure here costs only disk space; the job's result stands either way.
-    (void)RemoveDirectoryRecursively(job->spec.dataset_dir);
+    (void)RemoveDirectoryRecursively(job->request.dataset_dir);
   }
   if (status.ok()) return;  // RunStages finished the job
   const bool cancelled = status.code() == absl::StatusCode::kCancelled;
   Finish(job, cancelled ? OperationState::kCancelled : OperationState::kFailed, status, 0);
 }
 
-absl::Status TrainingJobs::RunStages(const std::shared_ptr<Job>& job) {
-  const TrainSpec& spec = job->spec;
-  MESHAE_ASSIGN_OR_RETURN(const Dataset dataset, LoadDataset(spec.dataset_dir));
-
-  ModelTrainingSpec training;
-  training.kind = spec.kind;
-  training.detail = spec.detail;
-  training.autoencoder = spec.autoencoder;
-  training.training = spec.training;
-  training.build = spec.build;
-  training.dataset_label = spec.dataset_label;
-  training.split = spec.split;
-  const ModelTrainingCallback progress = [&](const ModelTrainingProgress& p) -> absl::Status {
-    bool cancel = false;
+ModelTrainingCallback TrainingJobs::ProgressOf(const std::shared_ptr<Job>& job) {
+  return [this, job](const ModelTrainingProgress& p) -> absl::Status {
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      cancel = job->cancel_requested;
+      if (job->cancel_requested) return absl::CancelledError("training cancelled");
     }
-    if (cancel) return absl::CancelledError("training cancelled");
     const auto now = std::chrono::steady_clock::now();
     Update(job, [&](OperationStatus& s) {
       if (s.stage != p.stage) job->stage_started = now;
@@ -282,7 +236,10 @@ absl::Status TrainingJobs::RunStages(const std::shared_ptr<Job>& job) {
     });
     return absl::OkStatus();
   };
-  MESHAE_ASSIGN_OR_RETURN(TrainedModel trained, TrainModel(dataset, training, *cache_, progress));
+}
+
+absl::Status TrainingJobs::RunStages(const std::shared_ptr<Job>& job) {
+  MESHAE_ASSIGN_OR_RETURN(TrainedModel trained, TrainModel(job->dataset, job->spec, *cache_, ProgressOf(job)));
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (job->cancel_requested) return absl::CancelledError("training cancelled");
@@ -293,9 +250,9 @@ absl::Status TrainingJobs::RunStages(const std::shared_ptr<Job>& job) {
     s.eta_seconds = -1;
   });
   ModelManifest manifest = trained.manifest;
-  manifest.name = spec.model_name;
+  manifest.name = job->request.model_name;
   MESHAE_ASSIGN_OR_RETURN(const std::shared_ptr<const StoredModel> published,
-                          store_->Publish(std::move(manifest), trained.basis, trained.FileWriter()));
+                          store_->Publish(std::move(manifest), trained.basis, trained.write_files));
   Finish(job, OperationState::kSucceeded, absl::OkStatus(), published->manifest.version);
   return absl::OkStatus();
 }

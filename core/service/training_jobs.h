@@ -1,14 +1,15 @@
 // Train as a long-running job (DESIGN.md section 9): a bounded queue of training jobs run one at a time on a
 // dedicated thread, each with an observable status (stage, step, ETA, error), cancellable between steps, and
 // publishing a new model version into the ModelStore only when it finishes; a failed or cancelled job changes
-// nothing in the store. Every model kind trains through TrainModel (core/service/model_trainer.h), the pipeline
-// `meshae-lab train` uses too.
+// nothing in the store. A request is resolved by ResolveTraining and trained by TrainModel
+// (core/service/training_request.h, model_trainer.h), as `meshae-lab train` does.
 #pragma once
 
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -17,9 +18,9 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "core/model/autoencoder_model.h"
-#include "core/model/autoencoder_training.h"
-#include "core/model/basis_builder.h"
+#include "core/data/dataset.h"
+#include "core/service/model_trainer.h"
+#include "core/service/training_request.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
 
@@ -54,21 +55,14 @@ struct OperationStatus {
   }
 };
 
-// Autoencoder epochs a job may ask for.
-inline constexpr int kMaxTrainingEpochs = 100000;
-
-struct TrainSpec {
+// A Train job: where its data is and what to train (resolved and validated by Start, through ResolveTraining).
+struct TrainJobRequest {
   std::string model_name;
-  std::string kind = "linear";  // "linear" | "autoencoder" (global pooling: autoencoder.pooling = kGlobal)
   std::string dataset_dir;   // a dataset directory (the caller has confined it to where it may read)
-  std::string dataset_label; // what the manifest records as the dataset (a server dataset name, "uploaded")
-  std::string split;         // empty: the dataset's default split
-  std::string detail = "none";  // linear only: "none" | "template"
-  BasisBuildOptions build;   // its cache is replaced by the jobs' cache
-  // Autoencoder only: the network and its training (TrainModel, core/service/model_trainer.h).
-  AutoencoderConfig autoencoder;
-  AutoencoderTrainingOptions training;
-  // Removed (recursively) when the job ends: uploaded datasets written to a temporary directory.
+  std::string dataset_description;  // how errors loading it name it ("server dataset 'x'"); empty: the directory
+  TrainingRequest training;
+  // Removed (recursively) when the job ends, or at once when Start refuses it: uploaded datasets written to a
+  // temporary directory.
   bool remove_dataset_dir_when_done = false;
 };
 
@@ -84,10 +78,10 @@ class TrainingJobs {
   TrainingJobs(const TrainingJobs&) = delete;
   TrainingJobs& operator=(const TrainingJobs&) = delete;
 
-  // Queues a job. InvalidArgument for a bad model name, kind, detail, k1/k2, autoencoder config or training
-  // options (epochs 1..kMaxTrainingEpochs, ...) or empty dataset dir (checked here, before anything runs);
-  // ResourceExhausted when the queue is full; Unavailable after Shutdown.
-  absl::StatusOr<OperationStatus> Start(TrainSpec spec);
+  // Loads the dataset and resolves the request (ResolveTraining), then queues the job: every refusal comes here,
+  // before anything runs. InvalidArgument for a bad model name, no dataset directory, or what ResolveTraining
+  // refuses; the dataset's load errors; ResourceExhausted when the queue is full; Unavailable after Shutdown.
+  absl::StatusOr<OperationStatus> Start(TrainJobRequest request);
   absl::StatusOr<OperationStatus> Get(const std::string& id) const;  // NotFound naming the id
   // Requests cancellation: a pending job ends at once, a running one at its next step. Returns the status then.
   absl::StatusOr<OperationStatus> Cancel(const std::string& id);
@@ -100,7 +94,9 @@ class TrainingJobs {
 
  private:
   struct Job {
-    TrainSpec spec;
+    TrainJobRequest request;
+    Dataset dataset;
+    ModelTrainingSpec spec;  // resolved
     OperationStatus status;
     bool cancel_requested = false;
     std::chrono::steady_clock::time_point started;
@@ -109,6 +105,9 @@ class TrainingJobs {
   void WorkerLoop();
   void Run(const std::shared_ptr<Job>& job);
   absl::Status RunStages(const std::shared_ptr<Job>& job);
+  absl::StatusOr<OperationStatus> Queue(std::shared_ptr<Job> job);
+  // The pipeline's progress callback for `job`: stops it when cancelled, else records the stage, step and ETA.
+  ModelTrainingCallback ProgressOf(const std::shared_ptr<Job>& job);
   void Update(const std::shared_ptr<Job>& job, const std::function<void(OperationStatus&)>& change);
   void Finish(const std::shared_ptr<Job>& job, OperationState state, absl::Status error, int64_t version);
   void DropOldFinished();

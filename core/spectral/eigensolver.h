@@ -10,9 +10,9 @@
 //   selected AVX-512 kernels (eigensolver_gemm.h). Afterwards L - tau M is factored once more with tau in the
 //   widest gap above the k-th eigenvalue: its negative-pivot count (Sylvester's law of inertia) must equal the
 //   number of pairs found below tau (count_verified). If it does not (an eigenvalue repeated more often than the
-//   block size can lose copies), or anything fails, the Spectra mode runs instead. About 1.5x faster than the
-//   Spectra mode at k = 128 on 5k-15k vertex meshes, where Spectra spends half its time in memory-bound gemv
-//   re-orthogonalisation.
+//   block size can lose copies), or anything fails, the Spectra mode runs instead. Faster than the Spectra mode
+//   at k = 128 on 5k-15k vertex meshes, where Spectra spends much of its time in memory-bound gemv
+//   re-orthogonalisation (docs/benchmarks.md, "Spectrum" and "What bounds the eigensolve").
 // - Spectra (block_lanczos = false): Spectra's single-vector shift-invert Lanczos at a small negative shift, which
 //   keeps L - sigma D positive definite even with several zero eigenvalues (several components); CHOLMOD
 //   supernodal LL^T or Eigen's simplicial LDL^T. On failure (factorisation not positive definite, Lanczos not
@@ -48,10 +48,10 @@ struct EigensolverOptions {
   int slice_size = 0;
   // Threads: the block method's triangular solves (split by right-hand sides) and OpenBLAS (whose process-wide
   // thread count is set to this for the duration of the solve, then restored); the slices of the sliced mode.
-  // 1 by default: 2 threads gain ~15 % on an idle 2-core machine, but when the cores are shared (a server running
-  // several requests, a build beside it) every one of the ~100 fork-join points waits for a descheduled thread:
-  // measured 6.2 s instead of 0.79 s for FAUST_r k = 128 with a compiler on the other core. Parallelism across
-  // requests is the better use of cores.
+  // 1 by default: 2 threads gain a little on an idle 2-core machine, but when the cores are shared (a server
+  // running several requests, a build beside it) every one of the fork-join points waits for a descheduled thread,
+  // which made the FAUST_r k = 128 solve several times slower with a compiler on the other core
+  // (docs/benchmarks.md, "Threads under shared cores"). Parallelism across requests is the better use of cores.
   int threads = 1;
   // One shift: block Lanczos with BLAS-3 solves and orthogonalisation (true), falling back to Spectra's single-
   // vector Lanczos when it fails; false goes straight to Spectra.
@@ -59,7 +59,8 @@ struct EigensolverOptions {
   int block_size = 0;  // block Lanczos vectors per block; 0: 4 (fewest operator applications, eigensolver.h)
   // Factorisation for the single-shift mode. Slices always use Eigen's LDL^T, which handles the indefinite
   // shifted matrices and yields the inertia. (Measured on 5k-15k vertex meshes, Eigen's simplicial LDL^T also
-  // factors 2-3x faster than CHOLMOD's supernodal LL^T: docs/benchmarks.md.)
+  // factors faster than CHOLMOD's supernodal LL^T: docs/benchmarks.md, "Figures recorded from earlier
+  // measurements".)
   SparseFactorization factorization = SparseFactorization::kEigenSimplicialLdlt;
   // Shift relative to the mean diagonal of M^-1 L (a scale of the mesh's spectrum), so the choice does not
   // depend on units. The actual shift is -relative_shift * mean(L_ii / M_ii).

@@ -3,7 +3,8 @@
 //   GemmNN: C = alpha A B + beta C  (A n by p, B p by b: basis times small coefficients)
 //
 // Why not just BLAS: the OpenBLAS in Debian 12 (0.3.21) does not recognise recent Xeons (e.g. family 6 model 207)
-// and falls back to its SSE3 "Prescott" kernels, 3-5x slower on these tall-skinny shapes than its AVX-512 ones.
+// and falls back to its SSE3 "Prescott" kernels, several times slower on these tall-skinny shapes than its AVX-512
+// ones (docs/benchmarks.md, "What bounds the eigensolve" and "Figures recorded from earlier measurements").
 // Here an AVX-512 kernel is chosen at run time from the CPU's feature bits (__builtin_cpu_supports), so the binary
 // still runs on any x86-64; elsewhere, and for tiny sizes, the calls go to dgemm. `threads` splits the work.
 #pragma once

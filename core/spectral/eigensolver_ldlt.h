@@ -1,14 +1,16 @@
 // Sparse LDL^T of a shifted Laplacian K = L - sigma M for the block eigensolver (eigensolver_block.h).
 //
 // CHOLMOD computes the factorisation (simplicial LDL^T with AMD ordering: on 5k-15k vertex surface meshes the
-// supernodes are tiny, so CHOLMOD's supernodal LL^T is no faster, and METIS/nested dissection saves < 20% fill for
-// a 10x longer analysis). LDL^T without pivoting also works for the indefinite matrices of a shift inside the
-// spectrum and gives, by Sylvester's law of inertia, the number of eigenvalues below sigma.
+// supernodes are tiny, so CHOLMOD's supernodal LL^T is no faster, and METIS/nested dissection saves little fill
+// for a much longer analysis: docs/benchmarks.md, "What bounds the eigensolve"). LDL^T without pivoting also works
+// for the indefinite matrices of a shift inside the spectrum and gives, by Sylvester's law of inertia, the number
+// of eigenvalues below sigma.
 //
-// The triangular solves are our own: CHOLMOD solves the right-hand sides of a block at most four at a time, at
-// ~0.6 ms per right-hand side on a 15k-vertex mesh; here each pass over the factor updates a whole chunk of
-// right-hand sides stored vertex-major (a short contiguous vector per vertex), and several threads take separate
-// chunks. See eigensolver.h for the measurements.
+// The triangular solves are our own: CHOLMOD solves the right-hand sides of a block at most four at a time, which
+// measured slow per right-hand side (docs/benchmarks.md, "Figures recorded from earlier measurements"); here each
+// pass over the factor updates a whole chunk of right-hand sides stored vertex-major (a short contiguous vector
+// per vertex), and several threads take separate chunks. The measurements behind the block method:
+// docs/benchmarks.md, "What bounds the eigensolve".
 #pragma once
 
 #include <cstdint>

@@ -215,8 +215,8 @@ struct HeatGeodesicSolver::Impl {
       heat.Solve(B, threads);
     }
     // rhs = -div X (L is minus the Laplacian). Vertex-major copies let each face load its two 3-by-3 matrices
-    // once and update all columns in one vectorisable inner loop (3x faster than column by column); threads take
-    // separate column ranges.
+    // once and update all columns in one vectorisable inner loop (measured faster than column by column:
+    // docs/benchmarks.md, "Figures recorded from earlier measurements"); threads take separate column ranges.
     using RowMajorMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
     const Eigen::Index k = B.cols();
     const RowMajorMatrix U = B;

@@ -1,5 +1,5 @@
-// Geodesic distances on triangle meshes and the geodesic error of point-to-point maps (DESIGN.md section 3, last
-// bullet).
+// Geodesic distances on triangle meshes and the geodesic error of point-to-point maps (docs/design.md section 3,
+// last bullet).
 //
 // HeatGeodesicSolver is the heat method (Crane, Weischedel, Wardetzky 2013): with L the PSD cotan stiffness and M
 // the lumped mass of laplacian.h,
@@ -9,13 +9,14 @@
 // and phi shifted so that it is 0 at the sources. The matrices are factored once in the constructor (CHOLMOD via
 // SparseLdlt), so one distance field costs two back-substitutions plus O(#F) work; DistancesFromEach runs many
 // sources through the factors together (Eigen's SimplicialLDLT factors as fast but solves one column at a time,
-// ~4x slower per column than SparseLdlt's blocked solves on 5k vertices). By default only the Neumann heat
-// solution is used; HeatGeodesicOptions::average_boundary_conditions adds the paper's average with the Dirichlet
-// one.
+// several times slower per column than SparseLdlt's blocked solves on 5k vertices: docs/benchmarks.md, "Figures
+// recorded from earlier measurements"). By default only the Neumann heat solution is used;
+// HeatGeodesicOptions::average_boundary_conditions adds the paper's average with the Dirichlet one.
 //
-// DijkstraGeodesics gives exact shortest paths along mesh edges: an upper bound of the true geodesic, ~8% too long
-// on average and up to ~22% in the worst directions on an icosphere (the zig-zag of edge paths); the Python
-// reference scorer uses it, so scores computed with it are directly comparable.
+// DijkstraGeodesics gives exact shortest paths along mesh edges: an upper bound of the true geodesic, too long on
+// average and more so in the worst directions of a mesh (the zig-zag of edge paths; measured on an icosphere:
+// docs/results.md, "Figures recorded from earlier measurements"); the Python reference scorer uses it, so scores
+// computed with it are directly comparable.
 //
 // Vertices in connected components (through faces) that contain no source get +infinity from both methods.
 #pragma once
@@ -42,8 +43,9 @@ struct HeatGeodesicOptions {
   // get no heat from the Dirichlet half (only the direction of grad u matters, so a lone one is unaffected).
   bool average_boundary_conditions = false;
   // Threads for the triangular solves and the per-face fields of DistancesFromEach (columns are split between
-  // them). 1 by default: on the 2-core development machine 2 threads scored 5000 points no faster (1.13 s against
-  // 1.03 s, other jobs running); worth raising on a dedicated multi-core host.
+  // them). 1 by default: on the 2-core development machine 2 threads scored 5000 points no faster, other jobs
+  // running (docs/benchmarks.md, "Figures recorded from earlier measurements"); worth raising on a dedicated
+  // multi-core host.
   int threads = 1;
 };
 

@@ -41,7 +41,7 @@ absl::Status CheckModelName(const std::string& name);
 struct ModelManifest {
   std::string name;
   int64_t version = 0;
-  std::string kind;          // "linear" (the linear spectral codec) or "autoencoder" (core/service/model_trainer.h)
+  std::string kind;          // the kind's manifest_kind (core/service/model_kinds.h): "linear", "autoencoder"
   std::string created_utc;   // ISO 8601
   std::string config_json = "{}";    // how the model was built (k1, k2, maps, detail, ...)
   std::string training_json = "{}";  // training data summary (dataset, split, shapes, categories, seconds)

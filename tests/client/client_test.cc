@@ -1,5 +1,5 @@
-// meshae::client without a server: CODE.json round trip and refusals, batch input listing, client creation and
-// the UNAVAILABLE path.
+// meshae::client without a server: CODE.json round trip and refusals, batch input listing, client creation, the
+// UNAVAILABLE path and the upload quantisation default.
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -9,8 +9,9 @@
 #include <gtest/gtest.h>
 
 #include "client/meshae_client.h"
+#include "wire/draco_wire.h"
 
-namespace meshae {
+namespace meshae::client {
 namespace {
 
 namespace fs = std::filesystem;
@@ -196,6 +197,11 @@ TEST(ClientTest, UnreachableServerIsUnavailableAfterRetries) {
   EXPECT_EQ(StatusCodeName(absl::StatusCode::kUnavailable), "UNAVAILABLE");
 }
 
+// The public header spells the wire's default as a literal, so that it need not include wire/.
+TEST(ClientTest, UploadPositionBitsDefaultIsTheWires) {
+  EXPECT_EQ(ClientOptions{}.upload_position_bits, wire::kDefaultPositionBits);
+}
+
 TEST(ClientTest, OversizedUploadIsRefusedBeforeSending) {
   ClientOptions options;
   options.target = "127.0.0.1:1";
@@ -213,4 +219,4 @@ TEST(ClientTest, OversizedUploadIsRefusedBeforeSending) {
 }
 
 }  // namespace
-}  // namespace meshae
+}  // namespace meshae::client

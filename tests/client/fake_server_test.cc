@@ -1,6 +1,6 @@
-// meshae::Client against an in-process fake meshae.v1 server: conversions both ways, the bearer token, vertex
-// order kept by uploads, server streams (Interpolate, WatchOperation), status codes passed through, the hand-
-// decoded grpc.health.v1 check, and a local dataset upload for Train.
+// meshae::client::Client against an in-process fake meshae.v1 server: conversions both ways, the bearer token,
+// vertex order kept by uploads, server streams (Interpolate, WatchOperation), status codes passed through, the
+// hand-decoded grpc.health.v1 check, and a local dataset upload for Train.
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 
@@ -14,7 +14,7 @@
 #include "core/mesh/draco_codec.h"
 #include "meshae/v1/meshae.grpc.pb.h"
 
-namespace meshae {
+namespace meshae::client {
 namespace {
 
 namespace pb = ::meshae::v1;
@@ -388,4 +388,4 @@ TEST_F(FakeServerTest, TrainUploadsALocalDataset) {
 }
 
 }  // namespace
-}  // namespace meshae
+}  // namespace meshae::client

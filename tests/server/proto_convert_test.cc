@@ -11,6 +11,8 @@
 #include "core/mesh/draco_codec.h"
 #include "core/mesh/primitives.h"
 #include "core/nn/matmul_precision.h"
+#include "core/service/model_kinds.h"
+#include "wire/draco_wire.h"
 
 namespace meshae::server {
 namespace {
@@ -68,7 +70,7 @@ TEST(ProtoConvertTest, PositionBits) {
 
 TEST(ProtoConvertTest, MeshRoundTripAndCaps) {
   const TriMesh sphere = MakeIcosphere(2);
-  auto bytes = MeshToDraco(sphere, 14);
+  auto bytes = wire::EncodeWireMesh(sphere, 14);
   ASSERT_TRUE(bytes.ok()) << bytes.status();
   pb::Mesh mesh;
   mesh.set_draco(*bytes);
@@ -76,14 +78,14 @@ TEST(ProtoConvertTest, MeshRoundTripAndCaps) {
   auto decoded = MeshFromProto(mesh, options);
   ASSERT_TRUE(decoded.ok()) << decoded.status();
   EXPECT_EQ(decoded->num_vertices(), sphere.num_vertices());
-  EXPECT_EQ(decoded->F, sphere.F);  // sequential encoding keeps the order
-  EXPECT_LT((decoded->V - sphere.V).cwiseAbs().maxCoeff(), DracoQuantizationErrorBound(sphere, 14));
+  EXPECT_EQ(decoded->mesh().F, sphere.F);  // sequential encoding keeps the order
+  EXPECT_LT((decoded->mesh().V - sphere.V).cwiseAbs().maxCoeff(), DracoQuantizationErrorBound(sphere, 14));
 
   ConvertOptions small = options;
-  small.limits.max_vertices = sphere.num_vertices() - 1;
+  small.ingest.validation.inspect.limits.max_vertices = sphere.num_vertices() - 1;
   EXPECT_FALSE(MeshFromProto(mesh, small).ok());
   ConvertOptions few_bytes = options;
-  few_bytes.max_draco_bytes = 16;
+  few_bytes.ingest.max_draco_bytes = 16;
   EXPECT_EQ(MeshFromProto(mesh, few_bytes).status().code(), absl::StatusCode::kResourceExhausted);
 
   pb::Mesh empty;
@@ -154,37 +156,50 @@ TEST(ProtoConvertTest, OperationCarriesTrainingProgress) {
   EXPECT_EQ(op.eta_seconds(), 12);
 }
 
-TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
-  const pb::AutoencoderOptions none;
-  auto gt = AutoencoderSettingsFromProto(none, /*ground_truth_maps=*/true);
-  ASSERT_TRUE(gt.ok()) << gt.status();
-  EXPECT_EQ(gt->config.pooling, PoolingKind::kSpectral);
-  EXPECT_EQ(gt->config.latent_features, 22);
-  EXPECT_EQ(gt->config.width, 128);
-  EXPECT_EQ(gt->config.blocks, 4);
-  EXPECT_EQ(gt->config.k_eig, 128);
-  EXPECT_FALSE(gt->config.dropout);
-  EXPECT_DOUBLE_EQ(gt->config.dropout_probability, 0.5);
-  EXPECT_FALSE(gt->config.xyz_in_code);
-  EXPECT_EQ(gt->training.augment_rotation_axis, -1);
-  EXPECT_EQ(gt->training.augment_scale, 0);
-  EXPECT_EQ(gt->training.weight_average_decay, 0);
-  EXPECT_EQ(gt->training.matmul_precision, nn::MatmulPrecision::kFloat32);
-  EXPECT_EQ(gt->training.epochs, 150);
-  EXPECT_DOUBLE_EQ(gt->training.learning_rate, 1e-3);
-  EXPECT_EQ(gt->training.lr_step_epochs, 50);
-  EXPECT_DOUBLE_EQ(gt->training.lr_gamma, 0.7);
-  EXPECT_EQ(gt->training.distance_loss_weight, 0);
-  auto axiomatic = AutoencoderSettingsFromProto(none, /*ground_truth_maps=*/false);
-  ASSERT_TRUE(axiomatic.ok());
-  EXPECT_EQ(axiomatic->training.distance_loss_weight, 10);
-  pb::AutoencoderOptions carried;
-  carried.set_xyz_in_code(true);
-  auto with_xyz = AutoencoderSettingsFromProto(carried, /*ground_truth_maps=*/true);
-  ASSERT_TRUE(with_xyz.ok()) << with_xyz.status();
-  EXPECT_TRUE(with_xyz->config.xyz_in_code);
+TEST(ProtoConvertTest, TrainRequestLeavesTheDefaultsToResolveTraining) {
+  pb::TrainRequest request;
+  auto plain = TrainingRequestFromProto(request);
+  ASSERT_TRUE(plain.ok()) << plain.status();
+  EXPECT_EQ(plain->kind, ModelKind::kLinear);
+  EXPECT_FALSE(plain->k1.has_value());
+  EXPECT_FALSE(plain->k2.has_value());
+  EXPECT_FALSE(plain->maps.has_value());
+  EXPECT_EQ(plain->detail, "none");
+  EXPECT_FALSE(plain->learned_options_given);
 
-  pb::AutoencoderOptions o;
+  request.set_kind("autoencoder");
+  request.mutable_autoencoder();  // present, every field at its default
+  auto defaults = TrainingRequestFromProto(request);
+  ASSERT_TRUE(defaults.ok()) << defaults.status();
+  EXPECT_EQ(defaults->kind, ModelKind::kAutoencoder);
+  EXPECT_TRUE(defaults->learned_options_given);
+  EXPECT_FALSE(defaults->latent_features.has_value());  // the dataset's F
+  EXPECT_FALSE(defaults->distance_loss_weight.has_value());  // 0 with ground truth, 10 otherwise
+  const AutoencoderConfig dc;
+  const AutoencoderTrainingOptions dt;
+  EXPECT_EQ(defaults->network.width, dc.width);
+  EXPECT_EQ(defaults->network.blocks, dc.blocks);
+  EXPECT_EQ(defaults->network.k_eig, dc.k_eig);
+  EXPECT_FALSE(defaults->network.dropout);
+  EXPECT_DOUBLE_EQ(defaults->network.dropout_probability, dc.dropout_probability);
+  EXPECT_FALSE(defaults->network.xyz_in_code);
+  EXPECT_EQ(defaults->training.epochs, dt.epochs);
+  EXPECT_DOUBLE_EQ(defaults->training.learning_rate, dt.learning_rate);
+  EXPECT_EQ(defaults->training.lr_step_epochs, dt.lr_step_epochs);
+  EXPECT_DOUBLE_EQ(defaults->training.lr_gamma, dt.lr_gamma);
+  EXPECT_EQ(defaults->training.augment_rotation_axis, -1);
+  EXPECT_EQ(defaults->training.augment_scale, 0);
+  EXPECT_EQ(defaults->training.weight_average_decay, 0);
+  EXPECT_EQ(defaults->training.matmul_precision, nn::MatmulPrecision::kFloat32);
+}
+
+TEST(ProtoConvertTest, TrainRequestCarriesEverySetField) {
+  pb::TrainRequest request;
+  request.set_kind("autoencoder");
+  request.set_k1(20);
+  request.set_k2(16);
+  request.set_maps("axiomatic");
+  pb::AutoencoderOptions& o = *request.mutable_autoencoder();
   o.set_pooling("global");
   o.set_latent_features(4);
   o.set_width(16);
@@ -202,69 +217,87 @@ TEST(ProtoConvertTest, AutoencoderSettingsDefaults) {
   o.set_augment_scale(0.15);
   o.set_weight_average_decay(0.999);
   o.set_matmul_precision("bfloat16");
-  auto set = AutoencoderSettingsFromProto(o, /*ground_truth_maps=*/false);
+  o.set_xyz_in_code(true);
+  auto set = TrainingRequestFromProto(request);
   ASSERT_TRUE(set.ok()) << set.status();
-  EXPECT_EQ(set->config.pooling, PoolingKind::kGlobal);
-  EXPECT_EQ(set->config.latent_features, 4);
-  EXPECT_EQ(set->config.width, 16);
-  EXPECT_EQ(set->config.blocks, 1);
-  EXPECT_EQ(set->config.k_eig, 24);
-  EXPECT_TRUE(set->config.dropout);
-  EXPECT_DOUBLE_EQ(set->config.dropout_probability, 0.25);
+  EXPECT_EQ(set->kind, ModelKind::kGlobalPooling);  // "autoencoder" with global pooling
+  EXPECT_EQ(set->k1, 20);
+  EXPECT_EQ(set->k2, 16);
+  EXPECT_EQ(set->maps, PointMapSource::kAxiomatic);
+  EXPECT_EQ(set->latent_features, 4);
+  EXPECT_EQ(set->network.width, 16);
+  EXPECT_EQ(set->network.blocks, 1);
+  EXPECT_EQ(set->network.k_eig, 24);
+  EXPECT_TRUE(set->network.dropout);
+  EXPECT_TRUE(set->network.xyz_in_code);
+  EXPECT_DOUBLE_EQ(set->network.dropout_probability, 0.25);
+  EXPECT_EQ(set->network.seed, 9u);
   EXPECT_EQ(set->training.augment_rotation_axis, 2);
   EXPECT_DOUBLE_EQ(set->training.augment_scale, 0.15);
   EXPECT_DOUBLE_EQ(set->training.weight_average_decay, 0.999);
   EXPECT_EQ(set->training.matmul_precision, nn::MatmulPrecision::kBFloat16);
-  EXPECT_EQ(set->config.seed, 9u);
   EXPECT_EQ(set->training.epochs, 2);
   EXPECT_DOUBLE_EQ(set->training.learning_rate, 0.01);
   EXPECT_EQ(set->training.lr_step_epochs, 3);
   EXPECT_DOUBLE_EQ(set->training.lr_gamma, 0.5);
-  EXPECT_EQ(set->training.distance_loss_weight, 0);
+  EXPECT_EQ(set->distance_loss_weight, 0.0);
   EXPECT_EQ(set->training.seed, 9u);
+
+  pb::TrainRequest named;
+  named.set_kind("global-pooling");
+  EXPECT_EQ(TrainingRequestFromProto(named).value().kind, ModelKind::kGlobalPooling);
+  named.mutable_autoencoder()->set_pooling("spectral");
+  EXPECT_EQ(TrainingRequestFromProto(named).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
-TEST(ProtoConvertTest, AutoencoderSettingsRefusalsNameTheField) {
-  auto refused = [](const std::function<void(pb::AutoencoderOptions&)>& change, const std::string& field) {
-    pb::AutoencoderOptions o;
-    change(o);
-    const absl::Status s = AutoencoderSettingsFromProto(o, true).status();
+TEST(ProtoConvertTest, TrainRequestRefusalsNameTheField) {
+  auto refused = [](const std::function<void(pb::TrainRequest&)>& change, const std::string& field) {
+    pb::TrainRequest request;
+    request.set_kind("autoencoder");
+    change(request);
+    const absl::Status s = TrainingRequestFromProto(request).status();
     EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << field;
     EXPECT_NE(s.message().find(field), std::string::npos) << s;
   };
-  refused([](auto& o) { o.set_pooling("average"); }, "autoencoder.pooling");
-  refused([](auto& o) { o.set_latent_features(-1); }, "autoencoder.latent_features");
-  refused([](auto& o) { o.set_width(-16); }, "autoencoder.width");
-  refused([](auto& o) { o.set_blocks(-1); }, "autoencoder.blocks");
-  refused([](auto& o) { o.set_epochs(-3); }, "autoencoder.epochs");
-  refused([](auto& o) { o.set_learning_rate(-1e-3); }, "autoencoder.learning_rate");
-  refused([](auto& o) { o.set_learning_rate(std::nan("")); }, "autoencoder.learning_rate");
-  refused([](auto& o) { o.set_lr_step_epochs(-1); }, "autoencoder.lr_step_epochs");
-  refused([](auto& o) { o.set_lr_gamma(-0.5); }, "autoencoder.lr_gamma");
-  refused([](auto& o) { o.set_distance_loss_weight(-1); }, "autoencoder.distance_loss_weight");
-  refused([](auto& o) { o.set_distance_loss_weight(std::numeric_limits<double>::infinity()); },
-          "autoencoder.distance_loss_weight");
-  refused([](auto& o) { o.set_k_eig(-2); }, "autoencoder.k_eig");
-  refused([](auto& o) { o.set_dropout_probability(1); }, "autoencoder.dropout_probability");
-  refused([](auto& o) { o.set_dropout_probability(-0.1); }, "autoencoder.dropout_probability");
-  refused([](auto& o) { o.set_dropout_probability(std::nan("")); }, "autoencoder.dropout_probability");
-  refused([](auto& o) { o.set_augment_rotation_axis("w"); }, "autoencoder.augment_rotation_axis");
-  refused([](auto& o) { o.set_augment_rotation_axis("Y"); }, "autoencoder.augment_rotation_axis");
-  refused([](auto& o) { o.set_augment_scale(-0.1); }, "autoencoder.augment_scale");
-  refused([](auto& o) { o.set_augment_scale(2); }, "autoencoder.augment_scale");
-  refused([](auto& o) { o.set_augment_scale(std::nan("")); }, "autoencoder.augment_scale");
-  refused([](auto& o) { o.set_weight_average_decay(1); }, "autoencoder.weight_average_decay");
-  refused([](auto& o) { o.set_matmul_precision("float16"); }, "autoencoder.matmul_precision");
-  refused([](auto& o) { o.set_matmul_precision("BFLOAT16"); }, "autoencoder.matmul_precision");
-  refused([](auto& o) { o.set_weight_average_decay(-0.5); }, "autoencoder.weight_average_decay");
-  refused([](auto& o) { o.set_weight_average_decay(std::numeric_limits<double>::infinity()); },
-          "autoencoder.weight_average_decay");
+  auto option = [&](const std::function<void(pb::AutoencoderOptions&)>& change, const std::string& field) {
+    refused([&](pb::TrainRequest& r) { change(*r.mutable_autoencoder()); }, field);
+  };
+  refused([](auto& r) { r.set_kind("transformer"); }, "model kind 'transformer'");
+  refused([](auto& r) { r.set_k1(-5); }, "k1");
+  refused([](auto& r) { r.set_maps("magic"); }, "maps");
+  option([](auto& o) { o.set_pooling("average"); }, "autoencoder.pooling");
+  option([](auto& o) { o.set_latent_features(-1); }, "autoencoder.latent_features");
+  option([](auto& o) { o.set_width(-16); }, "autoencoder.width");
+  option([](auto& o) { o.set_blocks(-1); }, "autoencoder.blocks");
+  option([](auto& o) { o.set_epochs(-3); }, "autoencoder.epochs");
+  option([](auto& o) { o.set_learning_rate(-1e-3); }, "autoencoder.learning_rate");
+  option([](auto& o) { o.set_learning_rate(std::nan("")); }, "autoencoder.learning_rate");
+  option([](auto& o) { o.set_lr_step_epochs(-1); }, "autoencoder.lr_step_epochs");
+  option([](auto& o) { o.set_lr_gamma(-0.5); }, "autoencoder.lr_gamma");
+  option([](auto& o) { o.set_distance_loss_weight(-1); }, "autoencoder.distance_loss_weight");
+  option([](auto& o) { o.set_distance_loss_weight(std::numeric_limits<double>::infinity()); },
+         "autoencoder.distance_loss_weight");
+  option([](auto& o) { o.set_k_eig(-2); }, "autoencoder.k_eig");
+  option([](auto& o) { o.set_dropout_probability(-0.1); }, "autoencoder.dropout_probability");
+  option([](auto& o) { o.set_dropout_probability(std::nan("")); }, "autoencoder.dropout_probability");
+  option([](auto& o) { o.set_augment_rotation_axis("w"); }, "autoencoder.augment_rotation_axis");
+  option([](auto& o) { o.set_augment_rotation_axis("Y"); }, "autoencoder.augment_rotation_axis");
+  option([](auto& o) { o.set_augment_scale(-0.1); }, "autoencoder.augment_scale");
+  option([](auto& o) { o.set_augment_scale(std::nan("")); }, "autoencoder.augment_scale");
+  option([](auto& o) { o.set_matmul_precision("float16"); }, "autoencoder.matmul_precision");
+  option([](auto& o) { o.set_matmul_precision("BFLOAT16"); }, "autoencoder.matmul_precision");
+  option([](auto& o) { o.set_weight_average_decay(-0.5); }, "autoencoder.weight_average_decay");
+  option([](auto& o) { o.set_weight_average_decay(std::numeric_limits<double>::infinity()); },
+         "autoencoder.weight_average_decay");
   // A hostile value is not echoed whole.
-  pb::AutoencoderOptions huge;
-  huge.set_augment_rotation_axis(std::string(1 << 20, 'q'));
-  const absl::Status s = AutoencoderSettingsFromProto(huge, true).status();
+  pb::TrainRequest huge;
+  huge.mutable_autoencoder()->set_augment_rotation_axis(std::string(1 << 20, 'q'));
+  const absl::Status s = TrainingRequestFromProto(huge).status();
   EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_LT(s.message().size(), 200u) << s.message().size();
+  pb::TrainRequest huge_kind;
+  huge_kind.set_kind(std::string(1 << 20, 'k'));
+  EXPECT_LT(TrainingRequestFromProto(huge_kind).status().message().size(), 200u);
 }
 
 TEST(ProtoConvertTest, ModelInfoLatentShapeComesFromTheConfig) {

@@ -28,7 +28,7 @@
 #include "core/model/autoencoder_examples.h"
 #include "core/model/linear_codec_model.h"
 #include "core/nn/torch_runtime.h"
-#include "core/service/model_trainer.h"
+#include "core/service/codec_loader.h"
 #include "core/store/model_store.h"
 #include "tools/lab/commands.h"
 #include "tools/lab/lab_output.h"

@@ -10,16 +10,6 @@
 
 namespace meshae::lab {
 
-DatasetDefaults DefaultsFor(const Dataset& dataset) {
-  DatasetDefaults d;
-  if (dataset.layout == DatasetLayout::kGallop) {
-    d.k1 = 33;
-    d.k2 = 26;
-    d.latent_features = 40;
-  }
-  return d;
-}
-
 CLI::Option* AddMatmulPrecisionOption(CLI::App* cmd, nn::MatmulPrecision* precision) {
   const std::map<std::string, nn::MatmulPrecision> names = {{"float32", nn::MatmulPrecision::kFloat32},
                                                             {"bfloat16", nn::MatmulPrecision::kBFloat16}};

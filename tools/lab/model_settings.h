@@ -1,5 +1,5 @@
-// Settings shared by `meshae-lab train` and `eval`: the model kinds the lab trains, the per-dataset defaults of
-// DESIGN.md section 7, and the progress display of a training run.
+// Settings shared by `meshae-lab train` and `eval`: the progress display of a training run and the precision
+// flag. The per-dataset defaults live in core/service/training_request.h, shared with the server.
 #pragma once
 
 #include <string>
@@ -11,12 +11,6 @@
 #include "core/service/model_trainer.h"
 
 namespace meshae::lab {
-
-// The paper's configurations: FAUST k1 48, k2 45, F 22; GALLOP k1 33, k2 26, F 40. Other layouts: FAUST's.
-struct DatasetDefaults {
-  int k1 = 48, k2 = 45, latent_features = 22;
-};
-DatasetDefaults DefaultsFor(const Dataset& dataset);
 
 // "[epoch 3/150] step 240/12000 loss 0.01234 (epoch mean 0.01301) lr 1e-03 ETA 1h02m" on stderr: redrawn in place
 // on a terminal, one line per epoch otherwise; basis and example stages as "[stage step/total] item" lines.

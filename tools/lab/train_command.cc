@@ -1,7 +1,8 @@
 // meshae-lab train --dataset DIR --split NAME --maps gt --model autoencoder|linear|global-pooling [--epochs N]
 // --out MODEL_DIR [--resume] [--checkpoint-every N] [...]: trains a model offline exactly as the server's Train
-// does (core/service/model_trainer.h) and writes it as a model directory with a store version's layout
-// (manifest.json, basis/, weights.bin); copy it to <store>/<name>/<version>/ to serve it.
+// does (the same ResolveTraining and TrainModel, core/service/training_request.h and model_trainer.h) and writes
+// it as a model directory with a store version's layout (manifest.json, basis/, weights.bin); copy it to
+// <store>/<name>/<version>/ to serve it.
 //
 // Training state lives next to the output: MODEL_DIR.checkpoints/ (a checkpoint every N epochs; --resume
 // continues from it) and MODEL_DIR.operators/ (the operator cache's disk tier: every training mesh is
@@ -15,7 +16,10 @@
 #include "core/common/timer.h"
 #include "core/data/dataset.h"
 #include "core/nn/torch_runtime.h"
+#include "core/common/status_macros.h"
+#include "core/service/model_kinds.h"
 #include "core/service/model_trainer.h"
+#include "core/service/training_request.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
 #include "tools/lab/basis_settings.h"
@@ -34,14 +38,14 @@ struct TrainOptions {
   std::string detail = "none";
   std::string checkpoint_dir, operator_cache_dir;
   int latent_features = 0;            // 0: the dataset's default (x k2 for global pooling)
-  int torch_threads = 1;  // measured: 2 threads oversubscribe 2 cores (docs/benchmarks.md)
+  int torch_threads = 1;  // one per process: more oversubscribes a 2-core machine (docs/benchmarks.md)
   bool json = false;
   bool k1_given = false, k2_given = false;
   AutoencoderConfig network;
   AutoencoderTrainingOptions training;
-  double distance_weight = -1;        // -1: 0 with ground-truth maps, 10 otherwise (DESIGN.md section 7)
+  double distance_weight = -1;        // -1: 0 with ground-truth maps, 10 otherwise (docs/design.md section 7)
   std::string augment_rotation;       // "", x, y or z
-  BasisFlags basis;
+  BasisFlags basis;  // --maps empty: gt when the dataset has ground truth, else axiomatic
 };
 
 std::string DefaultName(const std::string& out_dir) {
@@ -50,9 +54,32 @@ std::string DefaultName(const std::string& out_dir) {
   return CheckModelName(base).ok() ? base : "model";
 }
 
+// The flags as the request both front ends resolve (core/service/training_request.h): what was not given stays
+// unset and takes the dataset's default there.
+absl::StatusOr<TrainingRequest> MakeRequest(const TrainOptions& o) {
+  TrainingRequest r;
+  MESHAE_ASSIGN_OR_RETURN(r.kind, ParseModelKind(o.model));
+  r.dataset_label = std::filesystem::path(o.dataset_path).lexically_normal().filename().string();
+  r.split = o.basis.split;
+  r.detail = o.detail;
+  r.build = o.basis.build;
+  if (o.k1_given) r.k1 = o.basis.build.k1;
+  if (o.k2_given) r.k2 = o.basis.build.k2;
+  if (!o.basis.maps.empty()) MESHAE_ASSIGN_OR_RETURN(r.maps, ParsePointMapSource(o.basis.maps));
+  r.network = o.network;
+  r.network.seed = o.training.seed;  // --seed seeds the weights too, as the Train RPC's seed does
+  if (o.latent_features > 0) r.latent_features = o.latent_features;
+  r.training = o.training;
+  r.training.checkpoint_dir = o.checkpoint_dir.empty() ? o.out_dir + ".checkpoints" : o.checkpoint_dir;
+  MESHAE_ASSIGN_OR_RETURN(r.training.augment_rotation_axis, ParseRotationAxis(o.augment_rotation));
+  if (o.distance_weight >= 0) r.distance_loss_weight = o.distance_weight;
+  return r;
+}
+
 int RunTrain(TrainOptions o) {
   Stopwatch total;
-  if (absl::Status s = ApplyBasisFlags(o.basis); !s.ok()) return Fail(s);
+  absl::StatusOr<TrainingRequest> request = MakeRequest(o);
+  if (!request.ok()) return Fail(request.status());
   // Refuse an unrelated output directory before hours of training, not after (WriteModelDirectory checks again).
   if (absl::Status s = CheckReplaceableModelDirectory(o.out_dir); !s.ok()) return Fail(s);
   nn::ConfigureTorchThreads(o.torch_threads);
@@ -60,34 +87,8 @@ int RunTrain(TrainOptions o) {
   absl::StatusOr<Dataset> dataset = LoadDataset(o.dataset_path);
   if (!dataset.ok()) return Fail(dataset.status(), o.dataset_path);
 
-  const DatasetDefaults defaults = DefaultsFor(*dataset);
-  ModelTrainingSpec spec;
-  spec.build = o.basis.build;
-  if (!o.k1_given) spec.build.k1 = defaults.k1;
-  if (!o.k2_given) spec.build.k2 = std::min(defaults.k2, spec.build.k1);
-  if (spec.build.k2 > spec.build.k1) return Fail(absl::InvalidArgumentError("--k2 is larger than --k1"));
-  spec.split = o.basis.split;
-  spec.dataset_label = std::filesystem::path(o.dataset_path).lexically_normal().filename().string();
-  spec.detail = o.detail;
-  if (o.model == "linear") {
-    spec.kind = kLinearKind;
-  } else {
-    spec.kind = kAutoencoderKind;
-    spec.autoencoder = o.network;
-    spec.autoencoder.pooling = o.model == "global-pooling" ? PoolingKind::kGlobal : PoolingKind::kSpectral;
-    const int spectral_features = o.latent_features > 0 ? o.latent_features : defaults.latent_features;
-    // Global pooling keeps the latent size of the spectral model: 1 x (k2 F) instead of k2 x F.
-    spec.autoencoder.latent_features = spec.autoencoder.pooling == PoolingKind::kGlobal && o.latent_features == 0
-                                           ? spec.build.k2 * spectral_features
-                                           : spectral_features;
-    spec.training = o.training;
-    spec.training.distance_loss_weight =
-        o.distance_weight >= 0 ? o.distance_weight : (spec.build.maps == PointMapSource::kGroundTruth ? 0.0 : 10.0);
-    spec.training.checkpoint_dir = o.checkpoint_dir.empty() ? o.out_dir + ".checkpoints" : o.checkpoint_dir;
-    absl::StatusOr<int> axis = ParseRotationAxis(o.augment_rotation);
-    if (!axis.ok()) return Fail(axis.status());
-    spec.training.augment_rotation_axis = *axis;
-  }
+  absl::StatusOr<ModelTrainingSpec> spec = ResolveTraining(*request, *dataset);
+  if (!spec.ok()) return Fail(spec.status(), o.dataset_path);
   OperatorCacheOptions cache_options;
   cache_options.disk_directory = o.operator_cache_dir.empty() ? o.out_dir + ".operators" : o.operator_cache_dir;
   std::error_code ec;
@@ -95,17 +96,17 @@ int RunTrain(TrainOptions o) {
   if (ec) return Fail(absl::InternalError(ec.message()), cache_options.disk_directory);
   OperatorCache cache(cache_options);
 
-  absl::StatusOr<TrainedModel> trained = TrainModel(*dataset, spec, cache, StderrTrainingProgress());
+  absl::StatusOr<TrainedModel> trained = TrainModel(*dataset, *spec, cache, StderrTrainingProgress());
   if (!trained.ok()) return Fail(trained.status(), o.dataset_path);
   trained->manifest.name = o.name.empty() ? DefaultName(o.out_dir) : o.name;
   trained->manifest.version = 1;
   absl::StatusOr<std::shared_ptr<const StoredModel>> written =
-      WriteModelDirectory(o.out_dir, trained->manifest, trained->basis, trained->FileWriter());
+      WriteModelDirectory(o.out_dir, trained->manifest, trained->basis, trained->write_files);
   if (!written.ok()) return Fail(written.status(), o.out_dir);
 
   nlohmann::json out = {{"out", o.out_dir},
                         {"name", trained->manifest.name},
-                        {"kind", spec.kind},
+                        {"kind", std::string(ModelKindName(spec->kind))},
                         {"config", nlohmann::json::parse(trained->manifest.config_json)},
                         {"training", nlohmann::json::parse(trained->manifest.training_json)},
                         {"metrics", nlohmann::json::parse(trained->manifest.metrics_json)},
@@ -114,7 +115,7 @@ int RunTrain(TrainOptions o) {
   if (o.json) {
     std::cout << out.dump(2) << "\n";
   } else {
-    std::cout << "wrote " << spec.kind << " model " << trained->manifest.name << " to " << o.out_dir << " in "
+    std::cout << "wrote " << ModelKindName(spec->kind) << " model " << trained->manifest.name << " to " << o.out_dir << " in "
               << FormatDuration(total.Seconds());
     if (trained->autoencoder != nullptr && !trained->training.epoch_losses.empty()) {
       std::cout << " (" << trained->training.epochs_run << " epochs, final loss "
@@ -131,15 +132,14 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
   auto o = std::make_shared<TrainOptions>();
   CLI::App* cmd = app.add_subcommand("train", "train a model (linear codec, autoencoder, global pooling) offline");
   cmd->add_option("--dataset", o->dataset_path, "dataset directory")->required();
-  cmd->add_option("--model", o->model, "autoencoder (default), linear or global-pooling")
-      ->check(CLI::IsMember({"autoencoder", "linear", "global-pooling"}));
+  cmd->add_option("--model", o->model, "model kind: " + ModelKindNames() + " (default autoencoder)");
   cmd->add_option("--out", o->out_dir, "model directory to write (store version layout)")->required();
   cmd->add_option("--name", o->name, "model name in the manifest (default: the output directory's name)");
   cmd->add_option("--detail", o->detail, "linear codec decoder: none (default) or template")
       ->check(CLI::IsMember({"none", "template"}));
   cmd->add_option("--epochs", o->training.epochs, "training epochs (default 150)")->check(CLI::Range(0, 1000000));
   cmd->add_option("--features", o->latent_features,
-                  "latent features F (default: FAUST 22, GALLOP 40; global pooling: k2 x that)")
+                  "latent features F (default: the dataset's, FAUST 22, GALLOP 40; global pooling: k2 x that)")
       ->check(CLI::Range(1, 65536));
   cmd->add_option("--width", o->network.width, "DiffusionNet width C (default 128)")->check(CLI::Range(1, 4096));
   cmd->add_option("--blocks", o->network.blocks, "DiffusionNet blocks per network (default 4)")->check(CLI::Range(1, 64));

@@ -219,7 +219,7 @@ TEST(MatchAxiomaticTest, BadInputsAreInvalidArgument) {
 // FAUST_r, the first N test pairs (MESHAE_FAUST_PAIRS, default 20), plain vs orientation-aware WKS matching with
 // sampled ZoomOut 30 -> 120 (500 samples per shape). Geodesic (Dijkstra) error on the source mesh x100 /
 // sqrt(source area), per pair and mean / median. Weights from MESHAE_ORIENT_WEIGHTS ("0,0.05" by default).
-// Results: core/fmap/axiomatic_matching.cc.
+// Results: docs/benchmarks.md, "Matching".
 TEST(MatchAxiomaticBenchmark, DISABLED_FaustOrientation) {
   const std::string root = "../shared/data/faust_r/";
   std::ifstream pairs_file(root + "test_pairs.txt");

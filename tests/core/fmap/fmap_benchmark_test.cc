@@ -1,6 +1,7 @@
 // Measurements behind the defaults of core/fmap (not unit tests: DISABLED_, run them explicitly with
 //   build-fmap/bin/fmap_test --gtest_also_run_disabled_tests --gtest_filter='*Benchmark*'
-// ). They print tables; the numbers quoted in core/fmap/nearest_neighbors.h and zoomout.h come from here.
+// ). They print tables; the numbers behind core/fmap/nearest_neighbors.h and zoomout.h come from here and are
+// kept in docs/benchmarks.md, "Matching".
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>

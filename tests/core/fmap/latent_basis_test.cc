@@ -106,7 +106,8 @@ TEST_F(LatentBasisTest, IdenticalShapesWithIdentityMapsGiveEqualBases) {
 // error) n Q^T Lambda Q, so the limit spectrum is the collection's mean spectrum and close to the template's.
 // With k2 < k1 the CLB keeps the k2 most consistent directions, which for near-perfect maps are not exactly the
 // k2 lowest frequencies, so the limit eigenvalues are Ritz values of a mixed subspace: above the template's
-// (measured 3-19 % at k1 = 20, k2 = 12 here), hence the looser bound.
+// (measured at k1 = 20, k2 = 12: docs/results.md, "Figures recorded from earlier measurements"), hence the looser
+// bound.
 TEST_F(LatentBasisTest, LimitSpectrumOfNearIsometricCollectionApproachesTemplate) {
   const std::vector<SpectralTestShape>& shapes = *tessellations_;
   struct Case {

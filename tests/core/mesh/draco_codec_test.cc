@@ -166,8 +166,9 @@ TEST(DracoCodecTest, RejectsInvalidOptions) {
     EXPECT_EQ(bytes.status().code(), absl::StatusCode::kInvalidArgument) << level;
     EXPECT_THAT(bytes.status().message(), HasSubstr("compression_level"));
   }
-  // The upper end is left untested: Draco's encoder allocates about 4 bytes per grid step whatever the mesh size
-  // (4 GiB at 30 bits).
+  // The upper end is left untested: Draco's encoder allocates memory in proportion to the quantisation grid
+  // whatever the mesh size, gigabytes at 30 bits (docs/benchmarks.md, "Figures recorded from earlier
+  // measurements").
   EXPECT_TRUE(EncodeDraco(mesh, {1, 0}).ok());
   EXPECT_TRUE(EncodeDraco(mesh, {20, 10}).ok());
 }

@@ -97,8 +97,8 @@ size_t FirstRawIndexOffset(const std::string& bytes) {
 // A sequential stream whose connectivity is num_points / 3 degenerate faces (0, 0, 0), entropy-coded into a few
 // bytes, then one attribute decoder declaring `num_attributes` float64 attributes of `num_components` components
 // each, stored with `coder`, and zeros instead of values (Draco wants three bytes per face to follow). Draco 1.5.5
-// sizes every attribute buffer from the point count and these declarations before reading a value: for 600k points
-// and 255 components, 1.2 GB from 600 kB.
+// sizes every attribute buffer from the point count and these declarations before reading a value, so a stream
+// under a megabyte asks for gigabytes (docs/benchmarks.md, "Figures recorded from earlier measurements").
 std::string AttributeBomb(uint32_t num_points, int num_attributes, uint8_t num_components, uint8_t coder) {
   const uint32_t num_faces = (num_points + 2) / 3;
   const std::vector<uint32_t> zeros(3 * size_t{num_faces}, 0);
@@ -259,7 +259,8 @@ TEST(DracoHostileCorpusTest, CraftedEntriesGetTheirStatus) {
   EXPECT_EQ(code_of("attribute_bomb_integer").code(), absl::StatusCode::kResourceExhausted);
   EXPECT_THAT(code_of("attribute_bomb_raw").message(), HasSubstr("raw attribute values"));
   EXPECT_THAT(code_of("attribute_bomb_many").message(), HasSubstr("200 attributes"));
-  // Within every cap, so it reaches Draco (which allocates about 100 MB for it) and fails on the missing data.
+  // Within every cap, so it reaches Draco, which allocates its decoding structures (how much: docs/benchmarks.md,
+  // "Figures recorded from earlier measurements") and then fails on the missing data.
   EXPECT_EQ(code_of("edgebreaker_at_caps").code(), absl::StatusCode::kInvalidArgument);
 }
 

@@ -26,6 +26,7 @@
 #include "core/model/autoencoder_training.h"
 #include "core/model/basis_builder.h"
 #include "core/model/linear_codec_model.h"
+#include "core/service/codec_loader.h"
 #include "core/service/model_trainer.h"
 #include "core/store/model_store.h"
 #include "core/nn/matmul_precision.h"
@@ -106,7 +107,8 @@ class AutoencoderTest : public ::testing::Test {
   static absl::StatusOr<TrainedModel> TrainAndWrite(const std::string& dir,
                                                     nn::MatmulPrecision precision = nn::MatmulPrecision::kFloat32) {
     ModelTrainingSpec spec;
-    spec.kind = kAutoencoderKind;
+    spec.kind = ModelKind::kAutoencoder;
+    spec.split = "default";
     spec.autoencoder = SmallConfig();
     spec.training = FewEpochs(1);
     spec.training.matmul_precision = precision;
@@ -115,7 +117,7 @@ class AutoencoderTest : public ::testing::Test {
     MESHAE_ASSIGN_OR_RETURN(TrainedModel trained, TrainModel(dataset, spec, *cache_));
     trained.manifest.name = "tiny";
     trained.manifest.version = 1;
-    MESHAE_RETURN_IF_ERROR(WriteModelDirectory(dir, trained.manifest, trained.basis, trained.FileWriter()).status());
+    MESHAE_RETURN_IF_ERROR(WriteModelDirectory(dir, trained.manifest, trained.basis, trained.write_files).status());
     return trained;
   }
   // The message a fresh model's training fails with under `options` (empty when it trains).

@@ -17,20 +17,22 @@
 #include "core/mesh/primitives.h"
 #include "core/nn/matmul_precision.h"
 #include "core/service/latent_service.h"
+#include "core/service/model_kinds.h"
 #include "core/service/training_jobs.h"
+#include "core/service/training_request.h"
 #include "tests/testing/scratch_dir.h"
 
 namespace meshae {
 namespace {
 
 
-TrainSpec SmallSpec(const std::string& name, const std::string& dataset_dir) {
-  TrainSpec spec;
+TrainJobRequest SmallSpec(const std::string& name, const std::string& dataset_dir) {
+  TrainJobRequest spec;
   spec.model_name = name;
   spec.dataset_dir = dataset_dir;
-  spec.dataset_label = "synthetic";
-  spec.build.k1 = 12;
-  spec.build.k2 = 10;
+  spec.training.dataset_label = "synthetic";
+  spec.training.k1 = 12;
+  spec.training.k2 = 10;
   return spec;
 }
 
@@ -242,24 +244,27 @@ TEST_F(ServiceTest, MatchOfAMeshToItselfIsTheIdentity) {
 }
 
 TEST_F(ServiceTest, JobRefusalsAndCancellation) {
-  TrainSpec bad = SmallSpec("bad/name", *data_dir_);
+  TrainJobRequest bad = SmallSpec("bad/name", *data_dir_);
   EXPECT_EQ(jobs_->Start(bad).status().code(), absl::StatusCode::kInvalidArgument);
-  TrainSpec kind = SmallSpec("ok", *data_dir_);
-  kind.kind = "transformer";
-  EXPECT_EQ(jobs_->Start(kind).status().code(), absl::StatusCode::kInvalidArgument);
-  TrainSpec sizes = SmallSpec("ok", *data_dir_);
-  sizes.build.k2 = 20;
+  TrainJobRequest detail = SmallSpec("ok", *data_dir_);
+  detail.training.detail = "blurry";
+  EXPECT_EQ(jobs_->Start(detail).status().code(), absl::StatusCode::kInvalidArgument);
+  TrainJobRequest sizes = SmallSpec("ok", *data_dir_);
+  sizes.training.k2 = 20;
   EXPECT_EQ(jobs_->Start(sizes).status().code(), absl::StatusCode::kInvalidArgument);
+  TrainJobRequest split = SmallSpec("ok", *data_dir_);
+  split.training.split = "nosplit";
+  EXPECT_EQ(jobs_->Start(split).status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(jobs_->Get("op-none").status().code(), absl::StatusCode::kNotFound);
   EXPECT_EQ(jobs_->Cancel("op-none").status().code(), absl::StatusCode::kNotFound);
 
-  // A job on a missing dataset fails and publishes nothing.
+  // A job on a missing dataset is refused before it is queued, naming the directory; nothing is published.
   const std::vector<int64_t> before = store_->Versions("missing");
-  const OperationStatus failed =
-      WaitDone(*jobs_, jobs_->Start(SmallSpec("missing", *data_dir_ + "-nowhere")).value().id);
-  EXPECT_EQ(failed.state, OperationState::kFailed);
-  EXPECT_EQ(failed.error.code(), absl::StatusCode::kNotFound);
+  const absl::Status missing = jobs_->Start(SmallSpec("missing", *data_dir_ + "-nowhere")).status();
+  EXPECT_EQ(missing.code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(missing.message().find("-nowhere"), std::string::npos) << missing;
   EXPECT_EQ(store_->Versions("missing"), before);
+  EXPECT_TRUE(store_->Versions("ok").empty());
 
   // Cancelled right away (pending or at its first step): ends cancelled, nothing published.
   const OperationStatus started = jobs_->Start(SmallSpec("cancelled", *data_dir_)).value();
@@ -303,19 +308,20 @@ class AutoencoderJobsTest : public ::testing::Test {
     delete store_scratch_;
   }
 
-  static TrainSpec AutoencoderSpec(const std::string& name) {
-    TrainSpec spec;
+  static TrainJobRequest AutoencoderSpec(const std::string& name) {
+    TrainJobRequest spec;
     spec.model_name = name;
-    spec.kind = "autoencoder";
     spec.dataset_dir = *data_dir_;
-    spec.dataset_label = "synthetic";
-    spec.build.k1 = 8;
-    spec.build.k2 = kK2;
-    spec.autoencoder.latent_features = kFeatures;
-    spec.autoencoder.width = 16;
-    spec.autoencoder.blocks = 1;
-    spec.autoencoder.k_eig = 32;
-    spec.training.epochs = 2;
+    TrainingRequest& r = spec.training;
+    r.kind = ModelKind::kAutoencoder;
+    r.dataset_label = "synthetic";
+    r.k1 = 8;
+    r.k2 = kK2;
+    r.latent_features = kFeatures;
+    r.network.width = 16;
+    r.network.blocks = 1;
+    r.network.k_eig = 32;
+    r.training.epochs = 2;
     return spec;
   }
 
@@ -396,8 +402,8 @@ TEST_F(AutoencoderJobsTest, TrainsPublishesAndServesASpectralAutoencoder) {
 }
 
 TEST_F(AutoencoderJobsTest, AModelTrainedInBFloat16IsServedInBFloat16) {
-  TrainSpec spec = AutoencoderSpec("ae-bf16");
-  spec.training.matmul_precision = nn::MatmulPrecision::kBFloat16;
+  TrainJobRequest spec = AutoencoderSpec("ae-bf16");
+  spec.training.training.matmul_precision = nn::MatmulPrecision::kBFloat16;
   const Watched w = Watch(jobs_->Start(spec).value().id);
   ASSERT_EQ(w.last.state, OperationState::kSucceeded) << w.last.error;
   const Dataset dataset = LoadDataset(*data_dir_).value();
@@ -433,17 +439,19 @@ TEST_F(AutoencoderJobsTest, AModelTrainedInBFloat16IsServedInBFloat16) {
 }
 
 TEST_F(AutoencoderJobsTest, GlobalPoolingGivesAOneRowCode) {
-  TrainSpec spec = AutoencoderSpec("ae-global");
-  spec.autoencoder.pooling = PoolingKind::kGlobal;
+  TrainJobRequest spec = AutoencoderSpec("ae-global");
+  spec.training.kind = ModelKind::kGlobalPooling;
   const Watched w = Watch(jobs_->Start(spec).value().id);
   ASSERT_EQ(w.last.state, OperationState::kSucceeded) << w.last.error;
-  EXPECT_EQ(store_->Get("ae-global").value()->manifest.kind, "autoencoder");
+  const std::shared_ptr<const StoredModel> stored = store_->Get("ae-global").value();
+  EXPECT_EQ(stored->manifest.kind, "autoencoder");  // stored as an autoencoder with global pooling
+  EXPECT_EQ(StoredModelKind(stored->manifest).value(), ModelKind::kGlobalPooling);
   ExpectServes("ae-global", 1, kFeatures);
 }
 
 TEST_F(AutoencoderJobsTest, CancelDuringTrainingPublishesNothing) {
-  TrainSpec spec = AutoencoderSpec("ae-cancelled");
-  spec.training.epochs = 10000;  // far longer than the test waits
+  TrainJobRequest spec = AutoencoderSpec("ae-cancelled");
+  spec.training.training.epochs = 10000;  // far longer than the test waits
   const std::string id = jobs_->Start(spec).value().id;
   OperationStatus status = jobs_->Get(id).value();
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(2);
@@ -469,24 +477,27 @@ TEST_F(AutoencoderJobsTest, CancelDuringTrainingPublishesNothing) {
 }
 
 TEST_F(AutoencoderJobsTest, StartRefusesBadAutoencoderSettings) {
-  auto refused = [](const std::function<void(TrainSpec&)>& change, const std::string& what) {
-    TrainSpec spec = AutoencoderSpec("ae-bad");
-    change(spec);
+  auto refused = [](const std::function<void(TrainingRequest&)>& change, const std::string& what) {
+    TrainJobRequest spec = AutoencoderSpec("ae-bad");
+    change(spec.training);
     EXPECT_EQ(jobs_->Start(spec).status().code(), absl::StatusCode::kInvalidArgument) << what;
   };
-  refused([](TrainSpec& s) { s.autoencoder.width = 0; }, "width 0");
-  refused([](TrainSpec& s) { s.autoencoder.blocks = 0; }, "blocks 0");
-  refused([](TrainSpec& s) { s.autoencoder.latent_features = -1; }, "latent features -1");
-  refused([](TrainSpec& s) { s.autoencoder.k_eig = 0; }, "k_eig 0");
-  refused([](TrainSpec& s) { s.training.epochs = 0; }, "epochs 0");
-  refused([](TrainSpec& s) { s.training.epochs = -5; }, "epochs -5");
-  refused([](TrainSpec& s) { s.training.epochs = kMaxTrainingEpochs + 1; }, "epochs over the cap");
-  refused([](TrainSpec& s) { s.training.learning_rate = 0; }, "learning rate 0");
-  refused([](TrainSpec& s) { s.training.lr_gamma = std::nan(""); }, "lr gamma NaN");
-  refused([](TrainSpec& s) { s.training.distance_loss_weight = -1; }, "distance loss weight -1");
-  refused([](TrainSpec& s) { s.training.lr_step_epochs = -1; }, "lr step -1");
-  refused([](TrainSpec& s) { s.detail = "template"; }, "a linear decoder detail");
-  refused([](TrainSpec& s) { s.kind = "Autoencoder"; }, "kind spelled differently");
+  refused([](TrainingRequest& r) { r.network.width = 0; }, "width 0");
+  refused([](TrainingRequest& r) { r.network.blocks = 0; }, "blocks 0");
+  refused([](TrainingRequest& r) { r.latent_features = -1; }, "latent features -1");
+  refused([](TrainingRequest& r) { r.network.k_eig = 0; }, "k_eig 0");
+  refused([](TrainingRequest& r) { r.training.epochs = 0; }, "epochs 0");
+  refused([](TrainingRequest& r) { r.training.epochs = -5; }, "epochs -5");
+  refused([](TrainingRequest& r) { r.training.epochs = kMaxTrainingEpochs + 1; }, "epochs over the cap");
+  refused([](TrainingRequest& r) { r.training.learning_rate = 0; }, "learning rate 0");
+  refused([](TrainingRequest& r) { r.training.lr_gamma = std::nan(""); }, "lr gamma NaN");
+  refused([](TrainingRequest& r) { r.distance_loss_weight = -1; }, "distance loss weight -1");
+  refused([](TrainingRequest& r) { r.training.lr_step_epochs = -1; }, "lr step -1");
+  refused([](TrainingRequest& r) { r.detail = "template"; }, "a linear decoder detail");
+  refused([](TrainingRequest& r) {
+    r.kind = ModelKind::kLinear;
+    r.learned_options_given = true;
+  }, "autoencoder options for a linear model");
   EXPECT_TRUE(store_->Versions("ae-bad").empty());
 }
 

@@ -138,8 +138,9 @@ TEST(DijkstraGeodesicTest, BoundsGeodesicsFromAbove) {
   const Eigen::VectorXd exact = GreatCircle(sphere, 0);
   // Edges are chords, a hair shorter than arcs (factor 1 - h^2/24 at h ~ 0.06).
   EXPECT_TRUE((d->array() >= 0.999 * exact.array() - 1e-12).all());
-  // Edge paths zig-zag: ~8% too long on average, up to ~22% in the worst directions of the icosphere's
-  // triangulation (the heat method's mean error there is ~1%).
+  // Edge paths zig-zag: too long on average, more so in the worst directions of the icosphere's triangulation,
+  // and far less accurate than the heat method here (measured: docs/results.md, "Figures recorded from earlier
+  // measurements"); the bounds below leave a margin over what was measured.
   const RelativeErrors e = Compare(*d, exact, 0.3);
   EXPECT_LT(e.mean, 0.10);
   EXPECT_LT(e.max, 0.25);
@@ -194,8 +195,9 @@ TEST(GeodesicErrorTest, ShiftedMapScoresTheShift) {
   EXPECT_NEAR(exact->median, 2.5, 1e-9);  // even count: the mean of the middle 0 and 5
   for (size_t k = 0; k < truth.size(); k += 2) EXPECT_NEAR(exact->distances[k], 0.05, 1e-12);
 
-  // The heat method's Poisson step cannot reproduce the distance's cone at the source: one edge comes out ~16%
-  // short (whatever the time step), five edges within a few percent.
+  // The heat method's Poisson step cannot reproduce the distance's cone at the source: one edge comes out clearly
+  // short (whatever the time step; docs/results.md, "Figures recorded from earlier measurements"), five edges
+  // within a few percent.
   options.method = GeodesicMethod::kHeat;
   auto one = ComputeGeodesicError(grid, predicted, truth, options);
   ASSERT_TRUE(one.ok()) << one.status();

@@ -1,8 +1,8 @@
-#include "server/status_convert.h"
+#include "wire/status_convert.h"
 
 #include <string>
 
-namespace meshae::server {
+namespace meshae::wire {
 
 grpc::Status ToGrpcStatus(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
@@ -15,4 +15,4 @@ absl::Status FromGrpcStatus(const grpc::Status& status) {
   return absl::Status(static_cast<absl::StatusCode>(static_cast<int>(status.error_code())), status.error_message());
 }
 
-}  // namespace meshae::server
+}  // namespace meshae::wire

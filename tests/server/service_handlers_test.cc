@@ -1,0 +1,321 @@
+// The handlers in process: a real grpc::Server with MeshaeServiceImpl, called through the generated stub over
+// its in-process channel. Every refusal goes through the one status mapping (auth included), the pool's
+// admission, and a small model trained and served end to end.
+#include <chrono>
+#include <future>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
+#include "core/data/dataset.h"
+#include "core/data/synthetic_collection.h"
+#include "core/nn/torch_runtime.h"
+#include "core/service/latent_service.h"
+#include "core/service/training_jobs.h"
+#include "core/spectral/operator_cache.h"
+#include "core/store/model_store.h"
+#include "meshae/v1/meshae.grpc.pb.h"
+#include "server/meshae_service.h"
+#include "server/worker_pool.h"
+#include "tests/testing/scratch_dir.h"
+#include "wire/draco_wire.h"
+
+namespace meshae::server {
+namespace {
+
+namespace pb = meshae::v1;
+constexpr char kToken[] = "handler-test-token";
+constexpr int kQueue = 4;  // calls waiting beyond the running one
+
+// One server for the suite: a synthetic dataset under its data root, a store, a pool of one worker.
+class HandlersTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    nn::ConfigureTorchThreads(1);
+    scratch_ = new testing::ScratchDir("handlers_test");
+    SyntheticCollectionOptions options;
+    options.shapes_per_category = 3;
+    options.min_vertices = 300;
+    options.max_vertices = 360;
+    options.num_landmarks = 100;
+    WriteSyntheticCollection(GenerateSyntheticCollection(options).value(), scratch_->Sub("data/synth")).IgnoreError();
+    store_ = ModelStore::Open(scratch_->Sub("store")).value().release();
+    cache_ = new OperatorCache();
+    latent_ = new LatentService(store_, cache_);
+    jobs_ = new TrainingJobs(store_, cache_);
+    pool_ = new WorkerPool(1, kQueue);
+    MeshaeServiceOptions service_options;
+    service_options.convert.ingest = latent_->options().ingest;
+    service_options.data_root = scratch_->Sub("data");
+    service_options.upload_root = scratch_->Sub("store/.uploads");
+    service_options.token = kToken;
+    service_ = new MeshaeServiceImpl(latent_, jobs_, store_, pool_, service_options);
+    grpc::ServerBuilder builder;
+    builder.RegisterService(service_);
+    server_ = builder.BuildAndStart().release();
+    stub_ = pb::Meshae::NewStub(server_->InProcessChannel(grpc::ChannelArguments())).release();
+  }
+  static void TearDownTestSuite() {
+    delete stub_;
+    jobs_->Shutdown();
+    server_->Shutdown();
+    pool_->Shutdown(std::chrono::steady_clock::now());
+    delete server_;
+    delete service_;
+    delete pool_;
+    delete jobs_;
+    delete latent_;
+    delete cache_;
+    delete store_;
+    delete scratch_;
+  }
+
+  // A context with the token (or without, or with a wrong one) and a deadline.
+  static std::unique_ptr<grpc::ClientContext> Context(const std::string& token = kToken, int seconds = 120) {
+    auto context = std::make_unique<grpc::ClientContext>();
+    if (!token.empty()) context->AddMetadata("authorization", "Bearer " + token);
+    context->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(seconds));
+    return context;
+  }
+
+  // Trains a linear model `name` on the server dataset (k1 12, k2 10) and waits until it is published.
+  static pb::Operation TrainAndWait(const std::string& name) {
+    pb::TrainRequest request;
+    request.set_name(name);
+    request.set_server_dataset("synth");
+    request.set_k1(12);
+    request.set_k2(10);
+    pb::Operation op;
+    const grpc::Status started = stub_->Train(Context().get(), request, &op);
+    EXPECT_TRUE(started.ok()) << started.error_message();
+    pb::GetOperationRequest get;
+    get.set_id(op.id());
+    auto context = Context();
+    auto reader = stub_->WatchOperation(context.get(), get);
+    while (reader->Read(&op)) {
+    }
+    EXPECT_TRUE(reader->Finish().ok());
+    return op;
+  }
+
+  static pb::Mesh TestMesh() {
+    const Dataset dataset = LoadDataset(scratch_->Sub("data/synth")).value();
+    pb::Mesh mesh;
+    mesh.set_draco(wire::EncodeWireMesh(LoadShapeMesh(dataset, dataset.splits.front().test.front()).value(), 14).value());
+    return mesh;
+  }
+
+  static testing::ScratchDir* scratch_;
+  static ModelStore* store_;
+  static OperatorCache* cache_;
+  static LatentService* latent_;
+  static TrainingJobs* jobs_;
+  static WorkerPool* pool_;
+  static MeshaeServiceImpl* service_;
+  static grpc::Server* server_;
+  static pb::Meshae::Stub* stub_;
+};
+testing::ScratchDir* HandlersTest::scratch_ = nullptr;
+ModelStore* HandlersTest::store_ = nullptr;
+OperatorCache* HandlersTest::cache_ = nullptr;
+LatentService* HandlersTest::latent_ = nullptr;
+TrainingJobs* HandlersTest::jobs_ = nullptr;
+WorkerPool* HandlersTest::pool_ = nullptr;
+MeshaeServiceImpl* HandlersTest::service_ = nullptr;
+grpc::Server* HandlersTest::server_ = nullptr;
+pb::Meshae::Stub* HandlersTest::stub_ = nullptr;
+
+TEST_F(HandlersTest, EveryMethodRefusesAMissingOrWrongToken) {
+  for (const std::string token : {"", "wrong"}) {
+    pb::Operation op;
+    pb::ModelInfo info;
+    pb::ListModelsResponse models;
+    pb::EncodeResponse encoded;
+    pb::DecodeResponse decoded;
+    pb::MatchResponse matched;
+    pb::GetOperationRequest get;
+    get.set_id("op-1");
+    std::vector<grpc::Status> answers = {
+        stub_->Encode(Context(token).get(), pb::EncodeRequest(), &encoded),
+        stub_->Decode(Context(token).get(), pb::DecodeRequest(), &decoded),
+        stub_->Match(Context(token).get(), pb::MatchRequest(), &matched),
+        stub_->Train(Context(token).get(), pb::TrainRequest(), &op),
+        stub_->GetOperation(Context(token).get(), get, &op),
+        stub_->CancelOperation(Context(token).get(), get, &op),
+        stub_->ListModels(Context(token).get(), pb::ListModelsRequest(), &models),
+        stub_->GetModel(Context(token).get(), pb::ModelRef(), &info),
+    };
+    {
+      auto context = Context(token);
+      pb::DecodedItem item;
+      auto reader = stub_->Interpolate(context.get(), pb::InterpolateRequest());
+      while (reader->Read(&item)) {
+      }
+      answers.push_back(reader->Finish());
+    }
+    {
+      auto context = Context(token);
+      pb::DecodedItem item;
+      auto reader = stub_->Combine(context.get(), pb::CombineRequest());
+      while (reader->Read(&item)) {
+      }
+      answers.push_back(reader->Finish());
+    }
+    {
+      auto context = Context(token);
+      auto reader = stub_->WatchOperation(context.get(), get);
+      while (reader->Read(&op)) {
+      }
+      answers.push_back(reader->Finish());
+    }
+    for (size_t i = 0; i < answers.size(); ++i) {
+      EXPECT_EQ(answers[i].error_code(), grpc::StatusCode::UNAUTHENTICATED) << "call " << i << " token " << token;
+      EXPECT_EQ(answers[i].error_message(), "missing or wrong bearer token");
+    }
+  }
+}
+
+TEST_F(HandlersTest, RequestChecksAnswerInvalidArgumentNamingTheProblem) {
+  pb::EncodeResponse encoded;
+  pb::EncodeRequest no_model;
+  grpc::Status s = stub_->Encode(Context().get(), no_model, &encoded);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(s.error_message(), "model name is required");
+  pb::EncodeRequest empty_mesh;
+  empty_mesh.mutable_model()->set_name("m");
+  s = stub_->Encode(Context().get(), empty_mesh, &encoded);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(s.error_message(), "mesh is empty");
+  pb::EncodeRequest garbage = empty_mesh;
+  garbage.mutable_mesh()->set_draco("DRACO-not-really");
+  s = stub_->Encode(Context().get(), garbage, &encoded);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(s.error_message().rfind("mesh: ", 0), 0u) << s.error_message();
+
+  pb::MatchResponse matched;
+  pb::MatchRequest match;
+  s = stub_->Match(Context().get(), match, &matched);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(s.error_message(), "source is empty");
+
+  pb::Operation op;
+  pb::GetOperationRequest get;
+  s = stub_->GetOperation(Context().get(), get, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  get.set_id("op-none");
+  s = stub_->CancelOperation(Context().get(), get, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+
+  pb::TrainRequest train;
+  train.set_name("x");
+  train.set_server_dataset("synth");
+  train.set_kind("transformer");
+  s = stub_->Train(Context().get(), train, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("linear, autoencoder, global-pooling"), std::string::npos) << s.error_message();
+  train.set_kind("linear");
+  train.set_split("nosplit");  // refused when the job is started, before it is queued
+  s = stub_->Train(Context().get(), train, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("nosplit"), std::string::npos) << s.error_message();
+
+  pb::InterpolateRequest interpolate;
+  interpolate.mutable_a()->mutable_mesh()->set_draco("x");
+  interpolate.mutable_b()->mutable_mesh()->set_draco("x");
+  interpolate.mutable_model()->set_name("m");
+  interpolate.set_steps(1);
+  auto context = Context();
+  auto reader = stub_->Interpolate(context.get(), interpolate);
+  pb::DecodedItem item;
+  EXPECT_FALSE(reader->Read(&item));
+  s = reader->Finish();
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(s.error_message(), "steps 1 is outside 2..1000");
+}
+
+TEST_F(HandlersTest, AFullPoolAnswersResourceExhaustedAndKeepsServing) {
+  // Hold the only worker and fill the queue; the next heavy call finds no room.
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::vector<std::promise<void>> done(kQueue + 1);
+  for (auto& d : done) ASSERT_TRUE(pool_->TrySubmit([released, &d] { released.wait(); d.set_value(); }));
+  pb::EncodeRequest request;
+  request.mutable_model()->set_name("m");
+  request.mutable_mesh()->set_draco("x");
+  pb::EncodeResponse response;
+  const grpc::Status busy = stub_->Encode(Context().get(), request, &response);
+  EXPECT_EQ(busy.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(busy.error_message().find("server busy"), std::string::npos) << busy.error_message();
+  // Cheap calls are answered on the gRPC thread meanwhile.
+  pb::ListModelsResponse models;
+  EXPECT_TRUE(stub_->ListModels(Context().get(), pb::ListModelsRequest(), &models).ok());
+  release.set_value();
+  for (auto& d : done) d.get_future().wait();
+}
+
+TEST_F(HandlersTest, TrainsServesEncodesDecodesAndInterpolates) {
+  const pb::Operation op = TrainAndWait("linear");
+  ASSERT_EQ(op.state(), pb::Operation::SUCCEEDED) << op.error_message();
+  ASSERT_EQ(op.result().version(), 1);
+  pb::ModelInfo info;
+  pb::ModelRef ref;
+  ref.set_name("linear");
+  ASSERT_TRUE(stub_->GetModel(Context().get(), ref, &info).ok());
+  EXPECT_EQ(info.kind(), "linear");
+  EXPECT_EQ(info.latent_rows(), 10);
+  EXPECT_EQ(info.latent_cols(), 3);
+  EXPECT_EQ(info.arithmetic(), "double");
+
+  pb::EncodeRequest encode;
+  *encode.mutable_model() = ref;
+  *encode.mutable_mesh() = TestMesh();
+  pb::EncodeResponse encoded;
+  grpc::Status s = stub_->Encode(Context().get(), encode, &encoded);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(encoded.code().rows(), 10);
+  EXPECT_EQ(encoded.code().cols(), 3);
+  EXPECT_EQ(encoded.code().model_version(), 1);
+
+  pb::DecodeRequest decode;
+  *decode.mutable_code() = encoded.code();
+  pb::DecodeResponse decoded;
+  s = stub_->Decode(Context().get(), decode, &decoded);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_GT(decoded.vertices(), 0);
+  EXPECT_FALSE(decoded.mesh().draco().empty());
+  decode.mutable_code()->add_values(1.0f);  // one value too many
+  s = stub_->Decode(Context().get(), decode, &decoded);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+
+  pb::InterpolateRequest interpolate;
+  *interpolate.mutable_model() = ref;
+  *interpolate.mutable_a()->mutable_code() = encoded.code();
+  *interpolate.mutable_b()->mutable_mesh() = TestMesh();
+  interpolate.set_steps(3);
+  auto context = Context();
+  auto reader = stub_->Interpolate(context.get(), interpolate);
+  std::vector<double> ts;
+  pb::DecodedItem item;
+  while (reader->Read(&item)) ts.push_back(item.t());
+  s = reader->Finish();
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(ts, (std::vector<double>{0.0, 0.5, 1.0}));
+
+  // A code of another model is refused with FailedPrecondition, not decoded.
+  pb::CombineRequest combine;
+  combine.mutable_model()->set_name("other");
+  *combine.add_inputs()->mutable_code() = encoded.code();
+  combine.add_combinations()->add_weights(1.0);
+  auto combine_context = Context();
+  auto combined = stub_->Combine(combine_context.get(), combine);
+  while (combined->Read(&item)) {
+  }
+  EXPECT_EQ(combined->Finish().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+}  // namespace
+}  // namespace meshae::server

@@ -1,0 +1,1 @@
+meshae_test_suite(wire_test DEPS meshae::wire)
