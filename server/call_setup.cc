@@ -38,7 +38,7 @@ void CallLog::Log(const absl::Status& status) const {
     spdlog::info("[{}] {} peer={} code=OK {:.1f} ms", id_, method_, peer_, ms);
   } else {
     spdlog::warn("[{}] {} peer={} code={} {:.1f} ms: {}", id_, method_, peer_, static_cast<int>(status.code()), ms,
-                 status.message());
+                 std::string(status.message()));
   }
 }
 

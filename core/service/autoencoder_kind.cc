@@ -63,9 +63,8 @@ absl::StatusOr<TrainedModel> TrainAutoencoderKind(const KindTrainingInput& input
                                                    BasisProgress(input.progress)));
   MESHAE_ASSIGN_OR_RETURN(out.training, TrainAutoencoder(*out.autoencoder, examples, spec.training,
                                                          TrainingStageProgress(input.progress)));
-  for (const auto& [key, value] : Json::parse(AutoencoderConfigJson(spec.autoencoder)).items()) {
-    stage.config[key] = value;
-  }
+  const Json network = Json::parse(AutoencoderConfigJson(spec.autoencoder));  // kept: items() refers into it
+  for (const auto& [key, value] : network.items()) stage.config[key] = value;
   stage.config["latent_rows"] = out.autoencoder->code_rows();
   stage.config["latent_cols"] = out.autoencoder->code_cols();
   stage.config["parameters"] = out.autoencoder->parameter_count();

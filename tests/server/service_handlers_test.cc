@@ -238,11 +238,25 @@ TEST_F(HandlersTest, RequestChecksAnswerInvalidArgumentNamingTheProblem) {
 }
 
 TEST_F(HandlersTest, AFullPoolAnswersResourceExhaustedAndKeepsServing) {
-  // Hold the only worker and fill the queue; the next heavy call finds no room.
-  std::promise<void> release;
+  // Hold the only worker, then fill the queue; the next heavy call finds no room.
+  std::promise<void> release, started;
   std::shared_future<void> released = release.get_future().share();
   std::vector<std::promise<void>> done(kQueue + 1);
-  for (auto& d : done) ASSERT_TRUE(pool_->TrySubmit([released, &d] { released.wait(); d.set_value(); }));
+  std::vector<bool> submitted(kQueue + 1, false);
+  submitted[0] = pool_->TrySubmit([released, &started, &d = done[0]] {
+    started.set_value();
+    released.wait();
+    d.set_value();
+  });
+  ASSERT_TRUE(submitted[0]);
+  started.get_future().wait();
+  for (int i = 1; i <= kQueue; ++i) {
+    submitted[i] = pool_->TrySubmit([released, &d = done[i]] {
+      released.wait();
+      d.set_value();
+    });
+    EXPECT_TRUE(submitted[i]) << i;
+  }
   pb::EncodeRequest request;
   request.mutable_model()->set_name("m");
   request.mutable_mesh()->set_draco("x");
@@ -254,7 +268,9 @@ TEST_F(HandlersTest, AFullPoolAnswersResourceExhaustedAndKeepsServing) {
   pb::ListModelsResponse models;
   EXPECT_TRUE(stub_->ListModels(Context().get(), pb::ListModelsRequest(), &models).ok());
   release.set_value();
-  for (auto& d : done) d.get_future().wait();
+  for (int i = 0; i <= kQueue; ++i) {
+    if (submitted[i]) done[i].get_future().wait();
+  }
 }
 
 TEST_F(HandlersTest, TrainsServesEncodesDecodesAndInterpolates) {

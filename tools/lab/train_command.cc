@@ -65,7 +65,9 @@ absl::StatusOr<TrainingRequest> MakeRequest(const TrainOptions& o) {
   r.build = o.basis.build;
   if (o.k1_given) r.k1 = o.basis.build.k1;
   if (o.k2_given) r.k2 = o.basis.build.k2;
-  if (!o.basis.maps.empty()) MESHAE_ASSIGN_OR_RETURN(r.maps, ParsePointMapSource(o.basis.maps));
+  if (!o.basis.maps.empty()) {
+    MESHAE_ASSIGN_OR_RETURN(r.maps, ParsePointMapSource(o.basis.maps));
+  }
   r.network = o.network;
   r.network.seed = o.training.seed;  // --seed seeds the weights too, as the Train RPC's seed does
   if (o.latent_features > 0) r.latent_features = o.latent_features;

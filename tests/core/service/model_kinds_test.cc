@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "core/service/codec_loader.h"
+#include "core/service/model_trainer.h"
 
 namespace meshae {
 namespace {
