@@ -1,5 +1,5 @@
 # meshae::client (the C++ client library: plain types in its public header, gRPC + protobuf inside) and the
-# `meshae` CLI (DESIGN.md section 9). Links mesh I/O and dataset reading, and meshae::wire for the status mapping
+# `meshae` CLI (docs/design.md section 9). Links mesh I/O and dataset reading, and meshae::wire for the status mapping
 # and Draco options it shares with the server; never LibTorch or core/service.
 file(GLOB client_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 add_library(meshae_client STATIC ${client_sources})

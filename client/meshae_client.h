@@ -181,7 +181,7 @@ struct ModelInfoData {
   std::string arithmetic;  // "double" | "float32" | "bfloat16": what the server serves it in
 };
 
-// TrainRequest.autoencoder: 0 / empty / unset is the server's default (DESIGN.md section 7).
+// TrainRequest.autoencoder: 0 / empty / unset is the server's default (docs/design.md section 7).
 struct AutoencoderOptionsData {
   std::string pooling;  // "" | "spectral" | "global"
   int latent_features = 0;

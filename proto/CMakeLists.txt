@@ -1,5 +1,5 @@
 # meshae.v1 API: C++ messages (protoc) and gRPC stubs (grpc_cpp_plugin), as one library, meshae::proto. Only
-# server/ and client/ link it: core/ never sees protobuf (DESIGN.md section 9).
+# server/ and client/ link it: core/ never sees protobuf (docs/design.md section 9).
 set(meshae_protos ${CMAKE_CURRENT_SOURCE_DIR}/meshae/v1/meshae.proto)
 set(generated_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)
 file(MAKE_DIRECTORY ${generated_dir})

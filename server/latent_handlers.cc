@@ -262,8 +262,10 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::Match(grpc::CallbackServerContext* 
       setup_, "Match", context, RunOn::kPool, check,
       [this, request, response](const CancelCheck& cancel) -> absl::Status {
         const auto t0 = Clock::now();
-        MESHAE_ASSIGN_OR_RETURN(const IngestedMesh source, MeshFromProto(request->source(), options_.convert, "source"));
-        MESHAE_ASSIGN_OR_RETURN(const IngestedMesh target, MeshFromProto(request->target(), options_.convert, "target"));
+        MESHAE_ASSIGN_OR_RETURN(const IngestedMesh source,
+                                MeshFromProto(request->source(), options_.convert, "source"));
+        MESHAE_ASSIGN_OR_RETURN(const IngestedMesh target,
+                                MeshFromProto(request->target(), options_.convert, "target"));
         const double decode_input = SecondsSince(t0);
         MESHAE_RETURN_IF_ERROR(cancel());
         MESHAE_ASSIGN_OR_RETURN(MatchResult result, latent_->Match(source, target, request->model().name(),

@@ -1,4 +1,4 @@
-// Everything meshae-server is configured with; filled from the command line in main() only (DESIGN.md
+// Everything meshae-server is configured with; filled from the command line in main() only (docs/design.md
 // section 10: flags are read in main, everything below takes an options struct).
 #pragma once
 

@@ -67,40 +67,25 @@ absl::Status WriteText(const fs::path& path, const std::string& text) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<UploadedData> WriteInto(const pb::UploadedDataset& data, const fs::path& dir,
-                                       const ConvertOptions& options) {
-  const std::string& gt = data.ground_truth();
-  if (gt != "" && gt != "none" && gt != "rows" && gt != "identity") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("uploaded.ground_truth '", gt, "': expected none, rows or identity"));
-  }
-  if (data.shapes_size() == 0) return absl::InvalidArgumentError("uploaded dataset has no shapes");
-  const bool rows = gt == "rows";
+// Writes an uploaded dataset shape by shape, keeping what the manifest and the cross-shape checks need.
+class UploadWriter {
+ public:
+  UploadWriter(fs::path dir, std::string ground_truth, const ConvertOptions& options)
+      : dir_(std::move(dir)), gt_(std::move(ground_truth)), rows_(gt_ == "rows"), options_(options) {}
 
-  std::set<std::string> names;
-  std::map<std::string, std::string> templates;      // category -> template
-  std::map<std::string, int> category_rows;          // rows: correspondence count per category
-  std::map<std::string, int64_t> category_vertices;  // identity: vertex count per category
-  std::vector<std::string> order;
-  fs::create_directories(dir / "shapes");
-  if (rows) fs::create_directories(dir / "corres");
-  nlohmann::json shapes = nlohmann::json::array();
-
-  for (int i = 0; i < data.shapes_size(); ++i) {
-    const pb::UploadedShape& shape = data.shapes(i);
+  absl::Status AddShape(int i, const pb::UploadedShape& shape) {
     const std::string what = absl::StrCat("uploaded shape ", i);
     MESHAE_RETURN_IF_ERROR(CheckDatasetName(shape.name(), absl::StrCat(what, ": name")));
-    if (!names.insert(shape.name()).second) {
+    if (!names_.insert(shape.name()).second) {
       return absl::InvalidArgumentError(absl::StrCat(what, ": duplicate name '", shape.name(), "'"));
     }
     const std::string category = shape.category().empty() ? "default" : shape.category();
     MESHAE_RETURN_IF_ERROR(CheckDatasetName(category, absl::StrCat(what, ": category")));
     MESHAE_ASSIGN_OR_RETURN(const IngestedMesh ingested,
-                            MeshFromProto(shape.mesh(), options, what + " '" + shape.name() + "'"));
+                            MeshFromProto(shape.mesh(), options_, what + " '" + shape.name() + "'"));
     const TriMesh& mesh = ingested.mesh();
-
     if (shape.is_template()) {
-      auto [it, inserted] = templates.emplace(category, shape.name());
+      auto [it, inserted] = templates_.emplace(category, shape.name());
       if (!inserted && it->second != shape.name()) {
         return absl::InvalidArgumentError(absl::StrCat(what, ": category '", category, "' already has template '",
                                                        it->second, "'"));
@@ -108,29 +93,11 @@ absl::StatusOr<UploadedData> WriteInto(const pb::UploadedDataset& data, const fs
     }
     nlohmann::json entry = {{"name", shape.name()}, {"mesh", "shapes/" + shape.name() + ".ply"},
                             {"category", category}};
-    if (rows) {
-      if (shape.correspondence_rows_size() == 0) {
-        return absl::InvalidArgumentError(absl::StrCat(what, ": ground_truth 'rows' needs correspondence_rows"));
-      }
-      auto [it, inserted] = category_rows.emplace(category, shape.correspondence_rows_size());
-      if (!inserted && it->second != shape.correspondence_rows_size()) {
-        return absl::InvalidArgumentError(absl::StrCat(what, ": ", shape.correspondence_rows_size(),
-                                                       " correspondence rows, other shapes of category '",
-                                                       category, "' have ", it->second));
-      }
-      std::string vts;
-      for (int k = 0; k < shape.correspondence_rows_size(); ++k) {
-        const int v = shape.correspondence_rows(k);
-        if (v < 0 || v >= mesh.num_vertices()) {
-          return absl::InvalidArgumentError(absl::StrCat(what, ": correspondence row ", k, " names vertex ", v,
-                                                         " of ", mesh.num_vertices()));
-        }
-        absl::StrAppend(&vts, v, "\n");
-      }
-      MESHAE_RETURN_IF_ERROR(WriteText(dir / "corres" / (shape.name() + ".vts"), vts));
+    if (rows_) {
+      MESHAE_RETURN_IF_ERROR(WriteRows(what, category, shape, mesh.num_vertices()));
       entry["correspondences"] = "corres/" + shape.name() + ".vts";
-    } else if (gt == "identity") {
-      auto [it, inserted] = category_vertices.emplace(category, mesh.num_vertices());
+    } else if (gt_ == "identity") {
+      auto [it, inserted] = category_vertices_.emplace(category, mesh.num_vertices());
       if (!inserted && it->second != mesh.num_vertices()) {
         return absl::InvalidArgumentError(absl::StrCat(what, ": ground_truth 'identity' needs equal vertex counts "
                                                        "in category '", category, "' (", mesh.num_vertices(),
@@ -139,40 +106,94 @@ absl::StatusOr<UploadedData> WriteInto(const pb::UploadedDataset& data, const fs
     }
     MeshWriteOptions write;
     write.binary = true;
-    MESHAE_RETURN_IF_ERROR(WriteMesh((dir / "shapes" / (shape.name() + ".ply")).string(), mesh, write));
-    templates.emplace(category, shape.name());  // default: the first shape of the category
-    shapes.push_back(std::move(entry));
-    order.push_back(shape.name());
+    MESHAE_RETURN_IF_ERROR(WriteMesh((dir_ / "shapes" / (shape.name() + ".ply")).string(), mesh, write));
+    templates_.emplace(category, shape.name());  // default: the first shape of the category
+    shapes_.push_back(std::move(entry));
+    order_.push_back(shape.name());
+    return absl::OkStatus();
   }
 
-  std::set<std::string> test;
-  for (const std::string& t : data.test_shapes()) {
-    if (!names.count(t)) return absl::InvalidArgumentError(absl::StrCat("test shape '", t, "' is not uploaded"));
-    test.insert(t);
+  // The manifest, once every shape is written: the test shapes held out of the one split "uploaded".
+  absl::Status WriteManifest(const google::protobuf::RepeatedPtrField<std::string>& test_shapes) const {
+    std::set<std::string> test;
+    for (const std::string& t : test_shapes) {
+      if (!names_.count(t)) return absl::InvalidArgumentError(absl::StrCat("test shape '", t, "' is not uploaded"));
+      test.insert(t);
+    }
+    nlohmann::json train_list = nlohmann::json::array(), test_list = nlohmann::json::array();
+    for (const std::string& n : order_) (test.count(n) ? test_list : train_list).push_back(n);
+    if (train_list.empty()) return absl::InvalidArgumentError("every uploaded shape is a test shape");
+    nlohmann::json categories = nlohmann::json::array();
+    for (const auto& [category, shape] : templates_) categories.push_back({{"name", category}, {"template", shape}});
+    nlohmann::json manifest = {{"format", "meshae-dataset"},
+                               {"format_version", 1},
+                               {"layout", "none"},
+                               {"shapes", shapes_},
+                               {"categories", categories},
+                               {"splits", {{"uploaded", {{"train", train_list}, {"test", test_list}}}}},
+                               {"default_split", "uploaded"}};
+    if (rows_) {
+      manifest["ground_truth"] = "vts";
+      manifest["vts_index_base"] = 0;
+    } else {
+      manifest["ground_truth"] = gt_ == "identity" ? "identity" : "none";
+    }
+    return WriteText(dir_ / "meshae_dataset.json", manifest.dump(2));
   }
-  nlohmann::json train_list = nlohmann::json::array(), test_list = nlohmann::json::array();
-  for (const std::string& n : order) (test.count(n) ? test_list : train_list).push_back(n);
-  if (train_list.empty()) return absl::InvalidArgumentError("every uploaded shape is a test shape");
 
-  nlohmann::json categories = nlohmann::json::array();
-  for (const auto& [category, shape] : templates) categories.push_back({{"name", category}, {"template", shape}});
-  nlohmann::json manifest = {{"format", "meshae-dataset"},
-                             {"format_version", 1},
-                             {"layout", "none"},
-                             {"shapes", shapes},
-                             {"categories", categories},
-                             {"splits", {{"uploaded", {{"train", train_list}, {"test", test_list}}}}},
-                             {"default_split", "uploaded"}};
-  if (rows) {
-    manifest["ground_truth"] = "vts";
-    manifest["vts_index_base"] = 0;
-  } else {
-    manifest["ground_truth"] = gt == "identity" ? "identity" : "none";
+ private:
+  // Ground truth "rows": the shape's correspondence rows, as many as its category's other shapes have.
+  absl::Status WriteRows(const std::string& what, const std::string& category, const pb::UploadedShape& shape,
+                         int64_t num_vertices) {
+    if (shape.correspondence_rows_size() == 0) {
+      return absl::InvalidArgumentError(absl::StrCat(what, ": ground_truth 'rows' needs correspondence_rows"));
+    }
+    auto [it, inserted] = category_rows_.emplace(category, shape.correspondence_rows_size());
+    if (!inserted && it->second != shape.correspondence_rows_size()) {
+      return absl::InvalidArgumentError(absl::StrCat(what, ": ", shape.correspondence_rows_size(),
+                                                     " correspondence rows, other shapes of category '", category,
+                                                     "' have ", it->second));
+    }
+    std::string vts;
+    for (int k = 0; k < shape.correspondence_rows_size(); ++k) {
+      const int v = shape.correspondence_rows(k);
+      if (v < 0 || v >= num_vertices) {
+        return absl::InvalidArgumentError(absl::StrCat(what, ": correspondence row ", k, " names vertex ", v,
+                                                       " of ", num_vertices));
+      }
+      absl::StrAppend(&vts, v, "\n");
+    }
+    return WriteText(dir_ / "corres" / (shape.name() + ".vts"), vts);
   }
-  MESHAE_RETURN_IF_ERROR(WriteText(dir / "meshae_dataset.json", manifest.dump(2)));
+
+  const fs::path dir_;
+  const std::string gt_;
+  const bool rows_;
+  const ConvertOptions& options_;
+  std::set<std::string> names_;
+  std::map<std::string, std::string> templates_;      // category -> template
+  std::map<std::string, int> category_rows_;          // rows: correspondence count per category
+  std::map<std::string, int64_t> category_vertices_;  // identity: vertex count per category
+  std::vector<std::string> order_;
+  nlohmann::json shapes_ = nlohmann::json::array();
+};
+
+absl::StatusOr<UploadedData> WriteInto(const pb::UploadedDataset& data, const fs::path& dir,
+                                       const ConvertOptions& options) {
+  const std::string& gt = data.ground_truth();
+  if (gt != "" && gt != "none" && gt != "rows" && gt != "identity") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("uploaded.ground_truth '", gt, "': expected none, rows or identity"));
+  }
+  if (data.shapes_size() == 0) return absl::InvalidArgumentError("uploaded dataset has no shapes");
+  fs::create_directories(dir / "shapes");
+  if (gt == "rows") fs::create_directories(dir / "corres");
+  UploadWriter writer(dir, gt, options);
+  for (int i = 0; i < data.shapes_size(); ++i) MESHAE_RETURN_IF_ERROR(writer.AddShape(i, data.shapes(i)));
+  MESHAE_RETURN_IF_ERROR(writer.WriteManifest(data.test_shapes()));
   UploadedData out;
   out.directory = dir.string();
-  out.has_ground_truth = rows || gt == "identity";
+  out.has_ground_truth = gt == "rows" || gt == "identity";
   return out;
 }
 

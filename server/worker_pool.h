@@ -1,4 +1,4 @@
-// A fixed number of threads and a bounded queue for the server's heavy work (DESIGN.md section 9: nothing heavy
+// A fixed number of threads and a bounded queue for the server's heavy work (docs/design.md section 9: nothing heavy
 // runs on gRPC threads). TrySubmit never blocks: a full queue is the caller's RESOURCE_EXHAUSTED.
 #pragma once
 

@@ -4,7 +4,7 @@
 //              [--blocks N] [--lr X] [--lr-step-epochs N] [--lr-gamma X] [--distance-loss-weight X] [--seed N]
 //              [--dropout] [--dropout-probability P] [--augment-rotation x|y|z] [--augment-scale S]
 //              [--weight-average D] [--k-eig N]
-//              (0 or absent: the server's defaults, DESIGN.md section 7)
+//              (0 or absent: the server's defaults, docs/design.md section 7)
 // Prints the operation id at once. --wait follows the job (WatchOperation) with a progress bar on stderr and
 // exits non-zero when it fails or is cancelled. --dataset uploads a local dataset directory (client/meshae_client.h).
 #include <cstdio>

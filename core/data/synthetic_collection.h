@@ -75,7 +75,7 @@ absl::StatusOr<CanonicalLandmarks> MakeCanonicalLandmarks(ShapeCategory category
 // than on the sphere: the sphere parameterisation is far from isometric along thin limbs).
 std::vector<int> LandmarkVertices(const SyntheticShape& shape, const CanonicalLandmarks& landmarks);
 
-// Dense ground truth between two shapes of one category, as a pull-back (DESIGN.md section 2):
+// Dense ground truth between two shapes of one category, as a pull-back (docs/design.md section 2):
 // target_to_source[v] = the vertex of `source` nearest to target vertex v on the rest pose.
 struct GroundTruthMap {
   std::vector<int> target_to_source;

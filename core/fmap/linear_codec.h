@@ -1,4 +1,4 @@
-// The linear spectral codec (DESIGN.md section 5): spectral pooling / unpooling applied to xyz itself, no network.
+// The linear spectral codec (docs/design.md section 5): spectral pooling / unpooling applied to xyz itself, no network.
 // Encode: z = pinv(Ytilde_s) Phi_s[:, :k1]^+ X_s (k2 by 3). Decode onto the template t:
 //   detail kNone:     X = Phi_t[:, :k1] Ytilde_t z
 //   detail kTemplate: X = X_t + Phi_t[:, :k1] Ytilde_t (z - z_t), z_t the template's own code, so the template's

@@ -1,4 +1,4 @@
-// Conversions between point-to-point maps and functional maps (DESIGN.md section 2). A p2p map is a pull-back
+// Conversions between point-to-point maps and functional maps (docs/design.md section 2). A p2p map is a pull-back
 // target_to_source (length #V_t, target_to_source[v] = vertex of the source); the functional map it induces is
 // C_source_to_target = Phi_t^T M_t Phi_s[target_to_source, :] (k_t by k_s), and back, target_to_source[v] is the
 // nearest row of Phi_s[:, :k_s] C^T to Phi_t[v, :k_t].

@@ -1,4 +1,4 @@
-// The functional map network of a collection (DESIGN.md section 4): which shapes are linked, and the functional
+// The functional map network of a collection (docs/design.md section 4): which shapes are linked, and the functional
 // map C_ij (k1 by k1, a_j = C_ij a_i) on every directed edge i -> j. The CLB/CCLB (core/fmap/latent_basis.h) is
 // computed from it.
 //

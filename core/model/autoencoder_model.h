@@ -1,4 +1,4 @@
-// The learned autoencoder (DESIGN.md section 7) behind the LatentCodec interface: a DiffusionNet encoder,
+// The learned autoencoder (docs/design.md section 7) behind the LatentCodec interface: a DiffusionNet encoder,
 // pooling through the CCLB (or the global-pooling ablation), and a DiffusionNet decoder on a template.
 // This header is free of LibTorch so that the service and the server can hold models without its headers;
 // the network lives in core/nn, and training reaches it through autoencoder_model_internal.h.
@@ -23,7 +23,7 @@ namespace meshae {
 
 enum class PoolingKind {
   kSpectral,  // z = pinv(Ytilde_s) Phi_s[:, :k1]^T M_s F_s, k2 by F (the paper's model)
-  kGlobal,    // z = mass-weighted mean of F_s, 1 by F (DESIGN.md section 5's ablation)
+  kGlobal,    // z = mass-weighted mean of F_s, 1 by F (docs/design.md section 5's ablation)
 };
 const char* PoolingKindName(PoolingKind kind);  // "spectral", "global"
 absl::StatusOr<PoolingKind> ParsePoolingKind(std::string_view name);
@@ -33,7 +33,7 @@ struct AutoencoderConfig {
   int latent_features = 22;  // F (global pooling: k2 x F of the spectral model, so that latent sizes match)
   int width = 128;           // DiffusionNet C
   int blocks = 4;            // DiffusionNet N (each of encoder and decoder)
-  bool dropout = false;      // off with ground-truth maps (DESIGN.md section 7)
+  bool dropout = false;      // off with ground-truth maps (docs/design.md section 7)
   double dropout_probability = 0.5;  // of each dropout layer when dropout is on; in [0, 1)
   // The last three of the F pooled features are the input's xyz rather than learned (core/nn/mesh_autoencoder.h):
   // those columns of a code are the linear codec's, so the decoder always sees the shape's linear reconstruction.

@@ -1,4 +1,4 @@
-// Supervised training of an AutoencoderModel (DESIGN.md section 7): Adam (lr 1e-3, betas 0.9 / 0.99), batch 1,
+// Supervised training of an AutoencoderModel (docs/design.md section 7): Adam (lr 1e-3, betas 0.9 / 0.99), batch 1,
 // lr x 0.7 every 50 epochs, seeded shuffles, checkpoints every N epochs and resumption from the last one.
 //
 // Loss per example: L1 = (1/#V_t) sum_v ||Xhat_v - X_s[T_ts[v]]||^2, plus lambda L2 with

@@ -38,7 +38,7 @@ struct BasisBuildOptions {
   LatentBasisOptions latent;  // its k1 and k2 are overridden by the two above
   // Several categories: solve each category's CLB alone and align them through the template links
   // (SolveCategoryAlignedLatentBasis), so that poor links between categories cannot take latent dimensions
-  // away from a category. false: one joint eigenproblem over the whole network (DESIGN.md section 4 as
+  // away from a category. false: one joint eigenproblem over the whole network (docs/design.md section 4 as
   // written; right when the links are as good as the maps inside a category).
   bool align_categories = true;
   int threads = 1;            // eigensolver threads

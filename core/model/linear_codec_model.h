@@ -54,7 +54,7 @@ class LinearCodecModel : public LatentCodec {
   std::vector<LinearSpectralCodec> codecs_;
 };
 
-// The paper's reconstruction metric (DESIGN.md section 2): both point sets mapped into [-1,1] with `box`
+// The paper's reconstruction metric (docs/design.md section 2): both point sets mapped into [-1,1] with `box`
 // (BoxNormalize, uniform scale unless told otherwise), then the squared distances summed over the rows (`sum`) and averaged (`per_vertex`).
 struct ReconstructionError {
   double sum = 0;

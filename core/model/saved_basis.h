@@ -1,5 +1,5 @@
 // A saved latent basis: everything needed to encode new shapes into a collection's CCLB and decode codes onto its
-// templates, without the training collection (DESIGN.md sections 4, 5 and 9). It is the linear codec's whole
+// templates, without the training collection (docs/design.md sections 4, 5 and 9). It is the linear codec's whole
 // model and the spectral part of the autoencoder's.
 //
 // On disk, a directory:

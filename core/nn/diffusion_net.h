@@ -1,4 +1,4 @@
-// DiffusionNet (Sharp et al. 2022) in LibTorch, exactly as DESIGN.md section 6 fixes it:
+// DiffusionNet (Sharp et al. 2022) in LibTorch, exactly as docs/design.md section 6 fixes it:
 //   block(x) = x + MLP(concat[x, x_d, g]) with
 //     x_d = Phi (exp(-lambda t) * (Phi^T M x))            learned diffusion, one time t per channel (init 0,
 //                                                        clamped to >= 1e-8)

@@ -1,5 +1,5 @@
-// The paper's autoencoder as a LibTorch module (DESIGN.md section 7), with pooling given as matrices so that one
-// module serves both configurations of DESIGN.md section 5:
+// The paper's autoencoder as a LibTorch module (docs/design.md section 7), with pooling given as matrices so that one
+// module serves both configurations of docs/design.md section 5:
 //   spectral pooling: pool = pinv(Ytilde_s) Phi_s[:, :k1]^T M_s (k2 by #V_s), unpool = Phi_t[:, :k1] Ytilde_t
 //                     (#V_t by k2)  -> z is k2 by F;
 //   global pooling:   pool = M_s^T / sum(M_s) (1 by #V_s, the mass-weighted mean, which spectral pooling with

@@ -1,4 +1,4 @@
-// The autoencoder's training loss (DESIGN.md section 7): L1 + lambda L2, where
+// The autoencoder's training loss (docs/design.md section 7): L1 + lambda L2, where
 //   L1 = mean over template vertices v of ||Xhat_v - X_v||^2                       (point-to-point)
 //   L2 = mean over pairs (a, b) of a vertex subset S of (||X_a - X_b|| - ||Xhat_a - Xhat_b||)^2   (distances)
 // X the target on the template's ordering, Xhat the reconstruction, S every vertex or, above `max_vertices`, a

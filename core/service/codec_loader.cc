@@ -17,7 +17,8 @@ absl::StatusOr<const ModelKindInfo*> CodecKind(const ModelManifest& manifest) {
   const ModelKindInfo& info = KindInfo(kind);
   if (!info.serves_codes || info.load == nullptr) {
     return absl::FailedPreconditionError(absl::StrCat("model ", manifest.name, " version ", manifest.version,
-                                                      " is of kind '", std::string(info.name), "', which serves no codes"));
+                                                      " is of kind '", std::string(info.name),
+                                                      "', which serves no codes"));
   }
   return &info;
 }

@@ -125,7 +125,8 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
     MESHAE_ASSIGN_OR_RETURN(const int t, basis.TemplateIndex(template_category));
     candidates.push_back(t);
   }
-  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh prepared, Prepare(mesh, OperatorOptionsFor(&basis, served.codec->encoder_k_eig()), "input mesh"));
+  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh prepared,
+                          Prepare(mesh, OperatorOptionsFor(&basis, served.codec->encoder_k_eig()), "input mesh"));
   EncodeResult result;
   result.seconds.operators = stage.Lap();
   result.seconds.operators_cached = prepared.cached;

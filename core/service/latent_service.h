@@ -2,9 +2,10 @@
 // combination), Match, over the models of a ModelStore. server/ translates protobuf and gRPC status to and from
 // these calls; tests drive them directly.
 //
-// Encode of a mesh: ingest (core/mesh/mesh_ingest.h, once) -> area-normalise -> operators (OperatorCache, keyed by content) -> match to each
-// template of the model (axiomatic: WKS + orientation + ZoomOut; learned features once a model has them) and keep
-// the best by MatchQuality::selection_score -> Ytilde_s = C_ts Ytilde_t -> the model's encoder -> z.
+// Encode of a mesh: ingest (core/mesh/mesh_ingest.h, once) -> area-normalise -> operators (OperatorCache, keyed
+// by content) -> match to each template of the model (axiomatic: WKS + orientation + ZoomOut; learned features
+// once a model has them) and keep the best by MatchQuality::selection_score -> Ytilde_s = C_ts Ytilde_t -> the
+// model's encoder -> z.
 // Decode: z -> the model's decoder on a template -> optional de-normalisation.
 // Every call takes a CancelCheck, consulted between stages, so that a deadline or a cancelled RPC stops the work
 // (the check's status is returned: CANCELLED or DEADLINE_EXCEEDED).

@@ -78,7 +78,8 @@ absl::StatusOr<ModelKind> ParseModelKind(std::string_view name) {
     if (k.name == name) return k.kind;
   }
   // A client's string: quote its start only.
-  return absl::InvalidArgumentError(absl::StrCat("model kind '", std::string(name.substr(0, 32)), name.size() > 32 ? "...'" : "'",
+  return absl::InvalidArgumentError(absl::StrCat("model kind '", std::string(name.substr(0, 32)),
+                                                 name.size() > 32 ? "...'" : "'",
                                                  " is none of ", ModelKindNames()));
 }
 

@@ -1,4 +1,4 @@
-// Train as a long-running job (DESIGN.md section 9): a bounded queue of training jobs run one at a time on a
+// Train as a long-running job (docs/design.md section 9): a bounded queue of training jobs run one at a time on a
 // dedicated thread, each with an observable status (stage, step, ETA, error), cancellable between steps, and
 // publishing a new model version into the ModelStore only when it finishes; a failed or cancelled job changes
 // nothing in the store. A request is resolved by ResolveTraining and trained by TrainModel

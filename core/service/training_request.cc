@@ -71,11 +71,13 @@ absl::StatusOr<ModelTrainingSpec> ResolveTraining(const TrainingRequest& request
   if (kind.decoder_detail) {
     MESHAE_RETURN_IF_ERROR(ParseCodecDetail(request.detail).status());
   } else if (request.detail != CodecDetailName(CodecDetail::kNone)) {
-    return absl::InvalidArgumentError(absl::StrCat("detail '", request.detail.substr(0, 32), "': kind '", std::string(kind.name),
+    return absl::InvalidArgumentError(absl::StrCat("detail '", request.detail.substr(0, 32), "': kind '",
+                                                   std::string(kind.name),
                                                    "' has no decoder detail (only linear models do)"));
   }
   if (request.learned_options_given && !kind.learned) {
-    return absl::InvalidArgumentError(absl::StrCat("autoencoder options apply to learned kinds, not '", std::string(kind.name),
+    return absl::InvalidArgumentError(absl::StrCat("autoencoder options apply to learned kinds, not '",
+                                                   std::string(kind.name),
                                                    "'"));
   }
   ModelTrainingSpec spec;

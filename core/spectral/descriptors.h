@@ -1,4 +1,4 @@
-// Intrinsic point descriptors from a Laplace-Beltrami eigenbasis (DESIGN.md section 3): the heat kernel
+// Intrinsic point descriptors from a Laplace-Beltrami eigenbasis (docs/design.md section 3): the heat kernel
 // signature (HKS, Sun et al. 2009) and the wave kernel signature (WKS, Aubry et al. 2011). Both depend only on
 // the intrinsic geometry, so they are invariant to rigid motion and nearly invariant to re-tessellation; they are
 // the input of axiomatic (model-free) matching.

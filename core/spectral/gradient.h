@@ -1,4 +1,4 @@
-// Vertex-based gradient operators in each vertex's tangent frame (DESIGN.md section 6), as DiffusionNet uses them:
+// Vertex-based gradient operators in each vertex's tangent frame (docs/design.md section 6), as DiffusionNet uses them:
 // for vertex i with one-ring neighbours j, the edge vectors e_ij = (<v_j - v_i, X_i>, <v_j - v_i, Y_i>) form the
 // rows of E, and the gradient of f at i is the regularised least-squares fit
 //   g_i = (E^T E + eps I)^-1 E^T (f_N - f_i)

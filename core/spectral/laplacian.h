@@ -1,4 +1,4 @@
-// Cotangent Laplacian and lumped mass matrix (DESIGN.md section 2).
+// Cotangent Laplacian and lumped mass matrix (docs/design.md section 2).
 //
 //   L: positive semi-definite stiffness matrix. For each triangle corner with angle theta opposite edge (i, j):
 //      L_ij -= cot/2, L_ji -= cot/2, L_ii += cot/2, L_jj += cot/2, with cot = dot / (|cross| + 1e-10).

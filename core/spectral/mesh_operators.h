@@ -1,4 +1,4 @@
-// Everything spectral that meshae computes once per mesh (DESIGN.md sections 2 and 6): the cotangent Laplacian,
+// Everything spectral that meshae computes once per mesh (docs/design.md sections 2 and 6): the cotangent Laplacian,
 // lumped mass, eigenbasis, tangent frames and gradient operators. One eigensolve with
 // k = max(k_eig, k1, zoomout_max) serves DiffusionNet, functional maps and spectral pooling, so callers ask for
 // the largest k they need. All in double; LibTorch code converts to float once per mesh.

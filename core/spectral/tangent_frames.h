@@ -1,4 +1,4 @@
-// Per-vertex tangent frames for DiffusionNet's gradient features (DESIGN.md section 6).
+// Per-vertex tangent frames for DiffusionNet's gradient features (docs/design.md section 6).
 //   normal n: normalised sum of the unit normals of the incident faces; vertices with no usable face (unreferenced,
 //             or only degenerate faces, or normals that cancel) fall back to the area-weighted normal of the
 //             one-ring, then to +z, so that every frame is orthonormal.

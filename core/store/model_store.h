@@ -1,4 +1,4 @@
-// The model store (DESIGN.md section 9): a directory of versioned models that the server serves.
+// The model store (docs/design.md section 9): a directory of versioned models that the server serves.
 //
 //   <store>/<name>/<version>/         version: a positive decimal integer, "1", "2", ...
 //       manifest.json                 {"format": "meshae-model", "format_version": 1, "name", "version", "kind",

@@ -214,12 +214,9 @@ def main():
                tr(name="x", server_dataset="synth", kind="autoencoder", detail="template"))
         expect("Train linear with autoencoder options", INV,
                tr(name="x", server_dataset="synth", kind="linear", autoencoder=pb.AutoencoderOptions(epochs=3)))
-        # An unknown split is not checked by Train itself: the job starts and fails at once with INVALID_ARGUMENT.
-        op = s.Train(pb.TrainRequest(name="x", server_dataset="synth", k1=12, k2=10, split="nosplit"), timeout=T)
-        op = harness.wait_operation(s, op.id)
-        check(op.state == pb.Operation.FAILED and op.error_code == grpc.StatusCode.INVALID_ARGUMENT.value[0],
-              f"Train with an unknown split: the operation FAILED with INVALID_ARGUMENT ({op.error_code}: "
-              f"{op.error_message!r})")
+        # An unknown split is refused by Train itself (the request is resolved before the job is queued).
+        expect("Train with an unknown split", INV,
+               tr(name="x", server_dataset="synth", k1=12, k2=10, split="nosplit"))
         expect("Train with an uploaded dataset of garbage meshes", INV,
                tr(name="x", uploaded=pb.UploadedDataset(ground_truth="none", shapes=[
                    pb.UploadedShape(name="a", category="c", mesh=pb.Mesh(draco=b"garbage" * 10)),

@@ -105,7 +105,8 @@ class HandlersTest : public ::testing::Test {
   static pb::Mesh TestMesh() {
     const Dataset dataset = LoadDataset(scratch_->Sub("data/synth")).value();
     pb::Mesh mesh;
-    mesh.set_draco(wire::EncodeWireMesh(LoadShapeMesh(dataset, dataset.splits.front().test.front()).value(), 14).value());
+    const TriMesh shape = LoadShapeMesh(dataset, dataset.splits.front().test.front()).value();
+    mesh.set_draco(wire::EncodeWireMesh(shape, 14).value());
     return mesh;
   }
 

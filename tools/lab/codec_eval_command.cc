@@ -5,7 +5,7 @@
 // shape s is read, area-normalised and given operators; its basis is Ytilde_s = C_ts Ytilde_t with C_ts from
 // its map to its category's template (ground truth, or axiomatic matching with --maps axiomatic); it is encoded,
 // decoded onto the template and put back into s's frame. The truth is s's own vertices at the template's
-// ground-truth correspondence, X_s[T_ts]. Metric (DESIGN.md section 2): both mapped into [-1,1] with the
+// ground-truth correspondence, X_s[T_ts]. Metric (docs/design.md section 2): both mapped into [-1,1] with the
 // category's bounding box over the dataset (one scale for all axes by default, --box per-axis otherwise), squared error summed over the template's vertices
 // (`mse_sum_per_shape`, the paper's Table 1 figure) and per vertex (`mse_per_vertex`), averaged over test shapes.
 // Both decoder variants are computed (they share everything up to the decode); --detail picks the one reported

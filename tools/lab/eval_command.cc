@@ -1,5 +1,5 @@
 // meshae-lab eval --model MODEL_DIR --dataset DIR --split NAME [--shapes test|train] [--maps gt|axiomatic]
-// [--dump DIR] [--json]: the paper's reconstruction metric (DESIGN.md section 2) of a trained model (any kind) on a
+// [--dump DIR] [--json]: the paper's reconstruction metric (docs/design.md section 2) of a trained model (any kind) on a
 // split's test shapes, side by side with the linear codec built on the model's own basis (the same k1, k2 and
 // templates). `--shapes train` scores the split's training shapes instead, in the same metric: the difference
 // to the test figure is the generalisation gap, the training figure itself what the fit leaves.

@@ -139,7 +139,7 @@ TEST(SpatialGradientFeaturesTest, MatchesTheDesignFormulaForwardAndBackward) {
   const torch::Tensor x0 = torch::randn({n, 12});
   const torch::Tensor x1 = x0.clone().requires_grad_(true), x2 = x0.clone().requires_grad_(true);
   const torch::Tensor fast = features(x1, ops);
-  // DESIGN.md section 6 literally: gx, gy from the COO operators, bre = Are gx - Aim gy, bim = Are gy + Aim gx.
+  // docs/design.md section 6 literally: gx, gy from the COO operators, bre = Are gx - Aim gy, bim = Are gy + Aim gx.
   const torch::Tensor stacked = torch::mm(ops.gradients, x2);
   const torch::Tensor gx = stacked.narrow(0, 0, n), gy = stacked.narrow(0, n, n);
   const torch::Tensor bre = features->a_real(gx) - features->a_imag(gy);

@@ -1,4 +1,4 @@
-// The parameter counts DESIGN.md section 6 fixes: a wrong layer shape changes them.
+// The parameter counts docs/design.md section 6 fixes: a wrong layer shape changes them.
 #include <gtest/gtest.h>
 
 #include "core/nn/diffusion_net.h"
