@@ -153,6 +153,10 @@ absl::Status LoadStore(meshae::ModelStore& store, const ServerConfig& config) {
 // What runs while the server serves: the store's rescans, and the shutdown on a signal (health NOT_SERVING,
 // training jobs cancelled, in-flight calls drained for the grace period).
 struct ServingLoop {
+  ServingLoop(const ServerConfig& c, meshae::ModelStore& s, meshae::TrainingJobs& j, meshae::server::WorkerPool& p,
+              grpc::Server& g, int fd)
+      : config(c), store(s), jobs(j), pool(p), server(g), signal_fd(fd) {}
+
   const ServerConfig& config;
   meshae::ModelStore& store;
   meshae::TrainingJobs& jobs;
@@ -286,7 +290,7 @@ int Run(const ServerConfig& config) {
                config.data_root.empty() ? "(none)" : config.data_root, token.empty() ? "" : ", token auth",
                config.tls_cert.empty() ? "" : ", TLS");
 
-  ServingLoop loop{config, **store, jobs, pool, *server, signal_fd};
+  ServingLoop loop(config, **store, jobs, pool, *server, signal_fd);
   std::thread rescanner([&] { loop.Rescan(); });
   std::thread signal_thread([&] { loop.StopOnSignal(); });
   server->Wait();

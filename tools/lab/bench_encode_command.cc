@@ -24,6 +24,7 @@
 #include "core/mesh/mesh_io.h"
 #include "core/model/basis_builder.h"
 #include "core/service/latent_service.h"
+#include "core/service/model_kinds.h"
 #include "core/store/model_store.h"
 #include "tools/lab/basis_settings.h"
 #include "tools/lab/commands.h"
@@ -78,7 +79,7 @@ int RunBenchEncode(BenchEncodeOptions options) {
   if (!built.ok()) return Fail(built.status());
   ModelManifest manifest;
   manifest.name = "bench";
-  manifest.kind = "linear";
+  manifest.kind = std::string(KindInfo(ModelKind::kLinear).manifest_kind);
   manifest.config_json = R"({"detail": "none"})";
   absl::StatusOr<std::shared_ptr<const StoredModel>> published = (*store)->Publish(manifest, built->basis);
   if (!published.ok()) return Fail(published.status());
