@@ -79,8 +79,10 @@ class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {
                                     std::vector<meshae::v1::DecodedItem>* items) const;
   absl::Status ComputeCombination(const meshae::v1::CombineRequest& request, const CancelCheck& cancel,
                                   std::vector<meshae::v1::DecodedItem>* items) const;
-  // training_handlers.cc: where the data is (a server dataset, or the upload written to disk), then the job.
-  absl::Status StartTraining(const meshae::v1::TrainRequest& request, meshae::v1::Operation* response) const;
+  // training_handlers.cc: where the data is (a server dataset, or the upload written to disk), then the job of the
+  // translated `training`.
+  absl::Status StartTraining(const meshae::v1::TrainRequest& request, TrainingRequest training,
+                             meshae::v1::Operation* response) const;
 
   LatentService* latent_;
   TrainingJobs* jobs_;

@@ -13,10 +13,11 @@ namespace meshae::server {
 
 namespace pb = meshae::v1;
 
-absl::Status MeshaeServiceImpl::StartTraining(const pb::TrainRequest& request, pb::Operation* response) const {
+absl::Status MeshaeServiceImpl::StartTraining(const pb::TrainRequest& request, TrainingRequest training,
+                                              pb::Operation* response) const {
   TrainJobRequest job;
   job.model_name = request.name();
-  MESHAE_ASSIGN_OR_RETURN(job.training, TrainingRequestFromProto(request));
+  job.training = std::move(training);
   if (request.data_case() == pb::TrainRequest::kServerDataset) {
     MESHAE_ASSIGN_OR_RETURN(job.dataset_dir, ResolveServerDataset(options_.data_root, request.server_dataset()));
     job.training.dataset_label = request.server_dataset();
@@ -41,17 +42,21 @@ absl::Status MeshaeServiceImpl::StartTraining(const pb::TrainRequest& request, p
 
 grpc::ServerUnaryReactor* MeshaeServiceImpl::Train(grpc::CallbackServerContext* context,
                                                    const pb::TrainRequest* request, pb::Operation* response) {
-  // What needs no data is refused at once; resolving a server dataset lists a directory, and uploaded data is
-  // decoded and written: both on the pool.
-  auto check = [request]() -> absl::Status {
+  // What needs no data is refused at once (the request translated once, here); resolving a server dataset lists a
+  // directory, and uploaded data is decoded and written: both on the pool.
+  auto training = std::make_shared<TrainingRequest>();
+  auto check = [request, training]() -> absl::Status {
     MESHAE_RETURN_IF_ERROR(CheckModelName(request->name()));
     if (request->data_case() == pb::TrainRequest::DATA_NOT_SET) {
       return absl::InvalidArgumentError("no training data: set server_dataset or uploaded");
     }
-    return TrainingRequestFromProto(*request).status();
+    MESHAE_ASSIGN_OR_RETURN(*training, TrainingRequestFromProto(*request));
+    return absl::OkStatus();
   };
   return AnswerUnary(setup_, "Train", context, RunOn::kPool, check,
-                     [this, request, response](const CancelCheck&) { return StartTraining(*request, response); });
+                     [this, request, response, training](const CancelCheck&) {
+                       return StartTraining(*request, std::move(*training), response);
+                     });
 }
 
 namespace {
