@@ -46,6 +46,7 @@
 #include "server/auth.h"
 #include "server/meshae_service.h"
 #include "server/server_config.h"
+#include "server/upload_area.h"
 #include "server/worker_pool.h"
 
 namespace {
@@ -247,11 +248,10 @@ int Run(const ServerConfig& config) {
   if (!credentials.ok()) return Fail("TLS", credentials.status());
   absl::StatusOr<std::unique_ptr<meshae::ModelStore>> store = meshae::ModelStore::Open(config.model_store);
   if (!store.ok()) return Fail("--model-store", store.status());
-  const std::string upload_root = (std::filesystem::path(config.model_store) / ".uploads").string();
-  {
-    std::error_code ec;
-    std::filesystem::remove_all(upload_root, ec);
-  }
+  // This process's own upload area: other replicas on the same store keep theirs.
+  absl::StatusOr<std::unique_ptr<ms::UploadArea>> uploads =
+      ms::UploadArea::Open((std::filesystem::path(config.model_store) / ".uploads").string());
+  if (!uploads.ok()) return Fail("--model-store uploads", uploads.status());
   absl::StatusOr<meshae::CodecLoadOptions> codec_load = ConfigureInference(config);
   if (!codec_load.ok()) return Fail("inference", codec_load.status());
 
@@ -269,7 +269,7 @@ int Run(const ServerConfig& config) {
   service_options.convert.ingest = latent.options().ingest;
   service_options.convert.max_code_entries = latent_options.max_code_entries;
   service_options.data_root = config.data_root;
-  service_options.upload_root = upload_root;
+  service_options.upload_root = (*uploads)->directory();
   service_options.token = token;
   service_options.max_watchers = config.max_watchers;
   auto service = std::make_unique<ms::MeshaeServiceImpl>(&latent, &jobs, store->get(), &pool, service_options);

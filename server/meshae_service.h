@@ -24,7 +24,7 @@ namespace meshae::server {
 struct MeshaeServiceOptions {
   ConvertOptions convert;     // its ingest policy should be the LatentService's (main.cc passes the same one)
   std::string data_root;      // empty: no server datasets
-  std::string upload_root;    // where uploaded training data is written (<model-store>/.uploads)
+  std::string upload_root;    // where uploaded training data is written (this process's UploadArea)
   std::string token;          // empty: no authentication
   int max_watchers = 64;      // concurrent WatchOperation streams (one thread each)
   int max_steps = 1000;       // Interpolate

@@ -42,13 +42,15 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
   ServedModel served{stored, nullptr, nullptr};
   {
     std::lock_guard<std::mutex> lock(codecs_mutex_);
-    if (auto it = codecs_.find(stored->directory); it != codecs_.end()) {
+    // The cached codec must be of this very load of the version: a directory that was removed and filled again
+    // (a copied model under a number that was free again) is another StoredModel, and gets its own codec.
+    if (auto it = codecs_.find(stored->directory); it != codecs_.end() && it->second.stored == stored) {
       served.codec = it->second.codec;
       served.template_sides = it->second.template_sides;
       return served;
     }
   }
-  // Any kind the trainer makes (linear codec, autoencoder); FailedPrecondition for kinds this build cannot serve.
+  // Any kind the registry knows; FailedPrecondition for kinds this build cannot serve.
   MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const LatentCodec> codec,
                           LoadLatentCodec(*stored, CodecLoadOptions{options_.matmul_precision}));
   spdlog::info("model {} version {}: {} arithmetic", stored->manifest.name, stored->manifest.version,
@@ -59,13 +61,14 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
     if (!side.ok()) return Annotate(side.status(), absl::StrCat("template '", t.category, "'"));
     sides->push_back(*std::move(side));
   }
-  Prepared prepared{std::move(codec), std::move(sides)};
+  Prepared prepared{stored, std::move(codec), std::move(sides)};
   std::lock_guard<std::mutex> lock(codecs_mutex_);
-  // Versions the store no longer serves drop out here, so the map stays as small as the store.
+  // Versions the store no longer serves (only this map still holds them) drop out here, so the map stays as small
+  // as the store.
   for (auto it = codecs_.begin(); it != codecs_.end();) {
-    it = it->second.codec.use_count() == 1 && it->first != stored->directory ? codecs_.erase(it) : std::next(it);
+    it = it->second.stored.use_count() == 1 && it->first != stored->directory ? codecs_.erase(it) : std::next(it);
   }
-  const Prepared& kept = codecs_.emplace(stored->directory, std::move(prepared)).first->second;
+  const Prepared& kept = codecs_.insert_or_assign(stored->directory, std::move(prepared)).first->second;
   served.codec = kept.codec;
   served.template_sides = kept.template_sides;
   return served;

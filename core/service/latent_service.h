@@ -160,8 +160,10 @@ class LatentService {
   OperatorCache* cache_;
   const LatentServiceOptions options_;
   mutable std::mutex codecs_mutex_;
-  // Keyed by the StoredModel's directory: a version's codec lives as long as the store serves it.
+  // Keyed by the StoredModel's directory and valid for that one StoredModel (the load it was built from): a
+  // version's codec lives as long as the store serves that load of it.
   struct Prepared {
+    std::shared_ptr<const StoredModel> stored;
     std::shared_ptr<const LatentCodec> codec;
     std::shared_ptr<const std::vector<MatchSide>> template_sides;
   };

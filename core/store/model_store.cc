@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -14,6 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
@@ -51,6 +53,9 @@ constexpr char kFormat[] = "meshae-model";
 constexpr int kFormatVersion = 1;
 constexpr size_t kMaxNameLength = 64;
 constexpr int64_t kMaxVersion = int64_t{1} << 53;
+// <store>/<name>/.last_version: the highest version number Publish ever handed out for the model, so that a
+// version removed from disk never gets its number back (a client holding codes of "v2" must never meet another v2).
+constexpr char kLastVersionFile[] = ".last_version";
 
 std::string JoinPath(const std::string& a, const std::string& b) { return a.empty() ? b : absl::StrCat(a, "/", b); }
 
@@ -303,6 +308,17 @@ class PublishLock {
   explicit PublishLock(int fd) : fd_(fd) {}
   int fd_;
 };
+
+// The high-water mark of kLastVersionFile; 0 when there is none. A damaged mark is logged and ignored: the version
+// directories still bound the next number, and publishing must not stop over it.
+int64_t ReadLastVersion(const std::string& model_dir) {
+  const std::string path = JoinPath(model_dir, kLastVersionFile);
+  if (!fs::exists(path)) return 0;
+  absl::StatusOr<std::string> text = ReadFileToString(path, 64);
+  const int64_t v = text.ok() ? ParseVersionName(std::string(absl::StripAsciiWhitespace(*text))) : 0;
+  if (v <= 0) spdlog::warn("model store: ignoring unreadable {}", path);
+  return std::max<int64_t>(v, 0);
+}
 
 // Removes ".<anything>.tmp-*" directories in model_dir: staging left by a crashed publish. Only called under
 // the model's PublishLock, so no live publish (that takes the lock) owns them.
@@ -610,7 +626,7 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Publish(ModelMani
   RemoveStaleStaging(model_dir);
 
   MESHAE_ASSIGN_OR_RETURN(const std::vector<int64_t> existing, ListVersionDirectories(model_dir));
-  int64_t version = 1;
+  int64_t version = ReadLastVersion(model_dir) + 1;
   for (int64_t v : existing) version = std::max(version, v + 1);
   if (version > kMaxVersion) return absl::OutOfRangeError(absl::StrCat("model ", manifest.name, " has run out of versions"));
   manifest.version = version;
@@ -624,6 +640,11 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Publish(ModelMani
     // refused never becomes visible.
     MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const StoredModel> model,
                             LoadDirectory(staging, manifest.name, manifest.version));
+    // Recorded just before the version appears: a crash after the rename cannot hand the number out again, and a
+    // publish that failed before this point has not used it up.
+    MESHAE_RETURN_IF_ERROR(Annotate(WriteFileAtomically(JoinPath(model_dir, kLastVersionFile),
+                                                        absl::StrCat(version)),
+                                    "recording the version number"));
     absl::Status published = PublishDirectoryNoReplace(staging, final_dir);
     if (absl::IsAlreadyExists(published)) {
       return absl::FailedPreconditionError(absl::StrCat(

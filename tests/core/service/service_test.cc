@@ -11,6 +11,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/common/file_util.h"
 #include "core/data/dataset.h"
 #include "core/data/synthetic_collection.h"
 #include "core/mesh/normalization.h"
@@ -18,6 +19,7 @@
 #include "core/nn/matmul_precision.h"
 #include "core/service/latent_service.h"
 #include "core/service/model_kinds.h"
+#include "core/service/model_trainer.h"
 #include "core/service/training_jobs.h"
 #include "core/service/training_request.h"
 #include "tests/testing/scratch_dir.h"
@@ -241,6 +243,35 @@ TEST_F(ServiceTest, MatchOfAMeshToItselfIsTheIdentity) {
   EXPECT_EQ(fixed, static_cast<int>(mesh.num_vertices()));
   EXPECT_EQ(m.method, "axiomatic");
   EXPECT_EQ(service_->Match(mesh, mesh, "nope", 0, nullptr).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST_F(ServiceTest, AVersionDirectoryFilledAgainIsServedByItsNewContent) {
+  const OperationStatus first = WaitDone(*jobs_, jobs_->Start(SmallSpec("refilled", *data_dir_)).value().id);
+  ASSERT_EQ(first.state, OperationState::kSucceeded) << first.error;
+  const auto [mesh, category] = TestShape();
+  ASSERT_EQ(service_->Encode("refilled", 0, mesh, "", nullptr).value().code.values.rows(), 10);  // now cached
+
+  // The version is removed by hand and a model with another basis (k2 8) copied in under the same number, as the
+  // README's "copy a lab model into STORE/<name>/<version>/" allows.
+  const std::string version_dir = *store_dir_ + "/refilled/1";
+  ASSERT_TRUE(RemoveDirectoryRecursively(version_dir).ok());
+  ASSERT_TRUE(store_->Rescan().ok());
+  ASSERT_TRUE(store_->Versions("refilled").empty());
+  const Dataset dataset = LoadDataset(*data_dir_).value();
+  TrainingRequest other;
+  other.k1 = 12;
+  other.k2 = 8;
+  TrainedModel trained = TrainModel(dataset, ResolveTraining(other, dataset).value(), *cache_).value();
+  trained.manifest.name = "refilled";
+  trained.manifest.version = 1;
+  ASSERT_TRUE(WriteModelDirectory(version_dir, trained.manifest, trained.basis, trained.write_files).ok());
+  ASSERT_TRUE(store_->Rescan().ok());
+
+  // Served by what is on disk now, not by the codec cached for the removed content.
+  const EncodeResult encoded = service_->Encode("refilled", 0, mesh, "", nullptr).value();
+  EXPECT_EQ(encoded.code.values.rows(), 8);
+  EXPECT_EQ(encoded.code.model_version, 1);
+  EXPECT_TRUE(service_->Decode(encoded.code, "", std::nullopt, nullptr).ok());
 }
 
 TEST_F(ServiceTest, JobRefusalsAndCancellation) {

@@ -187,7 +187,7 @@ TEST(ModelStoreTest, PublishAssignsIncreasingVersions) {
   ASSERT_EQ(store->List().size(), 1u);
   EXPECT_EQ(store->List()[0]->manifest.version, 2);
   // Only the versions and the lock file: no staging directory left behind.
-  EXPECT_THAT(Entries(root + "/chairs"), ElementsAre(".publish.lock", "1", "2"));
+  EXPECT_THAT(Entries(root + "/chairs"), ElementsAre(".last_version", ".publish.lock", "1", "2"));
 
   // A Rescan of the same store keeps the very objects it had.
   ASSERT_TRUE(store->Rescan().ok());
@@ -199,6 +199,28 @@ TEST(ModelStoreTest, PublishAssignsIncreasingVersions) {
   ASSERT_EQ(store->List().size(), 2u);
   EXPECT_EQ(store->List()[0]->manifest.name, "beds");
   EXPECT_EQ(store->List()[1]->manifest.name, "chairs");
+}
+
+TEST(ModelStoreTest, AVersionNumberIsNeverHandedOutTwice) {
+  ScratchDir scratch;
+  const std::string root = scratch.Sub("store");
+  auto store = OpenStore(root);
+  MustPublish(*store);
+  MustPublish(*store);
+  // The newest version is removed by hand; the next publish must not reuse its number, or codes made by the
+  // removed v2 would be decoded by a different model that is also called v2.
+  ASSERT_TRUE(RemoveDirectoryRecursively(root + "/chairs/2").ok());
+  ASSERT_TRUE(store->Rescan().ok());
+  EXPECT_THAT(store->Versions("chairs"), ElementsAre(1));
+  EXPECT_EQ(MustPublish(*store)->manifest.version, 3);
+  // Also across stores (another replica, or a restart), and when every version is gone.
+  ASSERT_TRUE(RemoveDirectoryRecursively(root + "/chairs/3").ok());
+  ASSERT_TRUE(RemoveDirectoryRecursively(root + "/chairs/1").ok());
+  auto restarted = OpenStore(root);
+  EXPECT_EQ(MustPublish(*restarted)->manifest.version, 4);
+  // A damaged mark does not stop publishing: the version directories still bound the number.
+  ASSERT_TRUE(WriteFileAtomically(root + "/chairs/.last_version", "not a number").ok());
+  EXPECT_EQ(MustPublish(*restarted)->manifest.version, 5);
 }
 
 TEST(ModelStoreTest, PublishedBasisEqualsOriginal) {
@@ -272,14 +294,14 @@ TEST(ModelStoreTest, WriteFilesErrorLeavesNothingVisible) {
   });
   ASSERT_TRUE(absl::IsUnavailable(failed.status())) << failed.status();
   EXPECT_THAT(std::string(failed.status().message()), HasSubstr("disk on fire"));
-  EXPECT_THAT(Entries(root + "/chairs"), ElementsAre(".publish.lock", "1"));
+  EXPECT_THAT(Entries(root + "/chairs"), ElementsAre(".last_version", ".publish.lock", "1"));
   EXPECT_THAT(store->Versions("chairs"), ElementsAre(1));
 
   // The writer may not write the manifest itself.
   auto clash = store->Publish(TestManifest(), TestBasis(),
                               [](const std::string& dir) { return WriteFileAtomically(dir + "/manifest.json", "{}"); });
   EXPECT_TRUE(absl::IsInvalidArgument(clash.status())) << clash.status();
-  EXPECT_THAT(Entries(root + "/chairs"), ElementsAre(".publish.lock", "1"));
+  EXPECT_THAT(Entries(root + "/chairs"), ElementsAre(".last_version", ".publish.lock", "1"));
   // The next publish still gets version 2.
   EXPECT_EQ(MustPublish(*store)->manifest.version, 2);
 }
