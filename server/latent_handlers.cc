@@ -38,7 +38,7 @@ absl::Status CheckInterpolateRequest(const pb::InterpolateRequest& request, int 
   if (request.model().name().empty() && !request.a().has_code() && !request.b().has_code()) {
     return absl::InvalidArgumentError("model name is required");
   }
-  return PositionBits(request.draco()).status();
+  return absl::OkStatus();
 }
 
 absl::Status CheckCombineRequest(const pb::CombineRequest& request, int max_inputs, int max_combinations) {
@@ -62,7 +62,7 @@ absl::Status CheckCombineRequest(const pb::CombineRequest& request, int max_inpu
     }
   }
   if (request.model().name().empty() && !any_code) return absl::InvalidArgumentError("model name is required");
-  return PositionBits(request.draco()).status();
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -172,9 +172,9 @@ absl::Status MeshaeServiceImpl::MakeItem(const LatentCode& code, int index, doub
   return absl::OkStatus();
 }
 
-absl::Status MeshaeServiceImpl::ComputeInterpolation(const pb::InterpolateRequest& request, const CancelCheck& cancel,
+absl::Status MeshaeServiceImpl::ComputeInterpolation(const pb::InterpolateRequest& request, int bits,
+                                                     const CancelCheck& cancel,
                                                      std::vector<pb::DecodedItem>* items) const {
-  MESHAE_ASSIGN_OR_RETURN(int bits, PositionBits(request.draco()));
   std::string model = request.model().name();
   if (model.empty()) model = request.a().has_code() ? request.a().code().model() : request.b().code().model();
   std::string matched;
@@ -198,9 +198,9 @@ absl::Status MeshaeServiceImpl::ComputeInterpolation(const pb::InterpolateReques
   return absl::OkStatus();
 }
 
-absl::Status MeshaeServiceImpl::ComputeCombination(const pb::CombineRequest& request, const CancelCheck& cancel,
+absl::Status MeshaeServiceImpl::ComputeCombination(const pb::CombineRequest& request, int bits,
+                                                   const CancelCheck& cancel,
                                                    std::vector<pb::DecodedItem>* items) const {
-  MESHAE_ASSIGN_OR_RETURN(int bits, PositionBits(request.draco()));
   std::string model = request.model().name();
   for (int i = 0; model.empty() && i < request.inputs_size(); ++i) {
     if (request.inputs(i).has_code()) model = request.inputs(i).code().model();
@@ -233,23 +233,31 @@ absl::Status MeshaeServiceImpl::ComputeCombination(const pb::CombineRequest& req
 
 grpc::ServerWriteReactor<pb::DecodedItem>* MeshaeServiceImpl::Interpolate(grpc::CallbackServerContext* context,
                                                                           const pb::InterpolateRequest* request) {
-  return AnswerItemStream(
-      setup_, "Interpolate", context, [this, request] { return CheckInterpolateRequest(*request, options_.max_steps); },
-      [this, request](const CancelCheck& cancel, std::vector<pb::DecodedItem>* items) {
-        return ComputeInterpolation(*request, cancel, items);
-      });
+  auto bits = std::make_shared<int>(0);  // resolved once, in the check
+  auto check = [this, request, bits]() -> absl::Status {
+    MESHAE_RETURN_IF_ERROR(CheckInterpolateRequest(*request, options_.max_steps));
+    MESHAE_ASSIGN_OR_RETURN(*bits, PositionBits(request->draco()));
+    return absl::OkStatus();
+  };
+  return AnswerItemStream(setup_, "Interpolate", context, check,
+                          [this, request, bits](const CancelCheck& cancel, std::vector<pb::DecodedItem>* items) {
+                            return ComputeInterpolation(*request, *bits, cancel, items);
+                          });
 }
 
 grpc::ServerWriteReactor<pb::DecodedItem>* MeshaeServiceImpl::Combine(grpc::CallbackServerContext* context,
                                                                       const pb::CombineRequest* request) {
-  return AnswerItemStream(
-      setup_, "Combine", context,
-      [this, request] {
-        return CheckCombineRequest(*request, latent_->options().max_combination_inputs, options_.max_combinations);
-      },
-      [this, request](const CancelCheck& cancel, std::vector<pb::DecodedItem>* items) {
-        return ComputeCombination(*request, cancel, items);
-      });
+  auto bits = std::make_shared<int>(0);
+  auto check = [this, request, bits]() -> absl::Status {
+    MESHAE_RETURN_IF_ERROR(
+        CheckCombineRequest(*request, latent_->options().max_combination_inputs, options_.max_combinations));
+    MESHAE_ASSIGN_OR_RETURN(*bits, PositionBits(request->draco()));
+    return absl::OkStatus();
+  };
+  return AnswerItemStream(setup_, "Combine", context, check,
+                          [this, request, bits](const CancelCheck& cancel, std::vector<pb::DecodedItem>* items) {
+                            return ComputeCombination(*request, *bits, cancel, items);
+                          });
 }
 
 grpc::ServerUnaryReactor* MeshaeServiceImpl::Match(grpc::CallbackServerContext* context,

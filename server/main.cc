@@ -266,7 +266,6 @@ int Run(const ServerConfig& config) {
   const int workers = std::max(1, config.workers);
   ms::WorkerPool pool(workers, config.queue < 0 ? 2 * workers : config.queue);
   ms::MeshaeServiceOptions service_options;
-  service_options.convert.ingest = latent.options().ingest;
   service_options.convert.max_code_entries = latent_options.max_code_entries;
   service_options.data_root = config.data_root;
   service_options.upload_root = (*uploads)->directory();

@@ -9,7 +9,10 @@ MeshaeServiceImpl::MeshaeServiceImpl(LatentService* latent, TrainingJobs* jobs, 
     : latent_(latent),
       jobs_(jobs),
       store_(store),
-      options_(std::move(options)),
+      options_([&] {
+        options.convert.ingest = latent->options().ingest;  // one policy: the LatentService's
+        return std::move(options);
+      }()),
       auth_(options_.token),
       setup_{&auth_, pool},
       watcher_slots_(options_.max_watchers) {}

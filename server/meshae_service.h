@@ -22,7 +22,7 @@
 namespace meshae::server {
 
 struct MeshaeServiceOptions {
-  ConvertOptions convert;     // its ingest policy should be the LatentService's (main.cc passes the same one)
+  ConvertOptions convert;     // its ingest policy is replaced by the LatentService's: one policy for every mesh
   std::string data_root;      // empty: no server datasets
   std::string upload_root;    // where uploaded training data is written (this process's UploadArea)
   std::string token;          // empty: no authentication
@@ -75,10 +75,10 @@ class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {
   absl::Status MakeItem(const LatentCode& code, int index, double t, const std::string& template_category,
                         bool codes_only, int position_bits, const CancelCheck& cancel,
                         meshae::v1::DecodedItem* item) const;
-  absl::Status ComputeInterpolation(const meshae::v1::InterpolateRequest& request, const CancelCheck& cancel,
-                                    std::vector<meshae::v1::DecodedItem>* items) const;
-  absl::Status ComputeCombination(const meshae::v1::CombineRequest& request, const CancelCheck& cancel,
-                                  std::vector<meshae::v1::DecodedItem>* items) const;
+  absl::Status ComputeInterpolation(const meshae::v1::InterpolateRequest& request, int position_bits,
+                                    const CancelCheck& cancel, std::vector<meshae::v1::DecodedItem>* items) const;
+  absl::Status ComputeCombination(const meshae::v1::CombineRequest& request, int position_bits,
+                                  const CancelCheck& cancel, std::vector<meshae::v1::DecodedItem>* items) const;
   // training_handlers.cc: where the data is (a server dataset, or the upload written to disk), then the job of the
   // translated `training`.
   absl::Status StartTraining(const meshae::v1::TrainRequest& request, TrainingRequest training,

@@ -51,7 +51,7 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::Train(grpc::CallbackServerContext* 
       return absl::InvalidArgumentError("no training data: set server_dataset or uploaded");
     }
     MESHAE_ASSIGN_OR_RETURN(*training, TrainingRequestFromProto(*request));
-    return absl::OkStatus();
+    return CheckTrainingRequest(*training);
   };
   return AnswerUnary(setup_, "Train", context, RunOn::kPool, check,
                      [this, request, response, training](const CancelCheck&) {

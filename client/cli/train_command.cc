@@ -79,8 +79,8 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
   local->excludes(remote);
   remote->excludes(local);
   cmd->add_option("--maps", r.maps, "ground-truth or axiomatic maps")->check(CLI::IsMember({"gt", "axiomatic"}));
-  cmd->add_option("--k1", r.k1, "spectral basis size (0: server default 48)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--k2", r.k2, "latent basis size (0: server default 45)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--k1", r.k1, "spectral basis size (0: the dataset's default, 48; GALLOP 33)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--k2", r.k2, "latent basis size (0: the dataset's default, 45; GALLOP 26)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--split", r.split, "split name (server dataset: its train shapes; upload: its test shapes held out)");
   cmd->add_option("--detail", r.detail, "linear codec decoder detail")->check(CLI::IsMember({"none", "template"}));
   // Not checked here: the server knows its kinds and answers an unknown one with the list (a thin client needs no

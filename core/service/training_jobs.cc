@@ -55,10 +55,13 @@ absl::StatusOr<OperationStatus> TrainingJobs::Start(TrainJobRequest request) {
   }
   job->request = std::move(request);
   absl::StatusOr<OperationStatus> queued = resolved.ok() ? Queue(job) : absl::StatusOr<OperationStatus>(resolved);
-  if (!queued.ok() && job->request.remove_dataset_dir_when_done) {
-    (void)RemoveDirectoryRecursively(job->request.dataset_dir);  // costs only disk space if it fails
-  }
+  if (!queued.ok()) RemoveOwnedDataset(*job);
   return queued;
+}
+
+void TrainingJobs::RemoveOwnedDataset(const Job& job) {
+  // A failure here costs only disk space; the job's result stands either way.
+  if (job.request.remove_dataset_dir_when_done) (void)RemoveDirectoryRecursively(job.request.dataset_dir);
 }
 
 absl::StatusOr<OperationStatus> TrainingJobs::Queue(std::shared_ptr<Job> job) {
@@ -110,6 +113,7 @@ absl::StatusOr<OperationStatus> TrainingJobs::Cancel(const std::string& id) {
       return job->status;  // the running job notices at its next step
     }
   }
+  RemoveOwnedDataset(*job);
   Finish(job, OperationState::kCancelled, absl::CancelledError("cancelled before it started"), 0);
   return Get(id);
 }
@@ -137,6 +141,7 @@ void TrainingJobs::Shutdown() {
     changed_.notify_all();
   }
   for (const auto& job : pending) {
+    RemoveOwnedDataset(*job);
     Finish(job, OperationState::kCancelled, absl::CancelledError("the server shut down"), 0);
   }
   if (worker_.joinable()) worker_.join();
@@ -198,10 +203,7 @@ void TrainingJobs::Run(const std::shared_ptr<Job>& job) {
   } catch (const std::exception& e) {
     status = absl::InternalError(absl::StrCat("training failed: ", e.what()));
   }
-  if (job->request.remove_dataset_dir_when_done) {
-    // A failure here costs only disk space; the job's result stands either way.
-    (void)RemoveDirectoryRecursively(job->request.dataset_dir);
-  }
+  RemoveOwnedDataset(*job);
   if (status.ok()) return;  // RunStages finished the job
   const bool cancelled = status.code() == absl::StatusCode::kCancelled;
   Finish(job, cancelled ? OperationState::kCancelled : OperationState::kFailed, status, 0);

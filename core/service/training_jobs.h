@@ -106,6 +106,8 @@ class TrainingJobs {
   void Run(const std::shared_ptr<Job>& job);
   absl::Status RunStages(const std::shared_ptr<Job>& job);
   absl::StatusOr<OperationStatus> Queue(std::shared_ptr<Job> job);
+  // Removes the job's dataset directory when it owns it (an upload): when it ends, however it ends.
+  static void RemoveOwnedDataset(const Job& job);
   // The pipeline's progress callback for `job`: stops it when cancelled, else records the stage, step and ETA.
   ModelTrainingCallback ProgressOf(const std::shared_ptr<Job>& job);
   void Update(const std::shared_ptr<Job>& job, const std::function<void(OperationStatus&)>& change);

@@ -45,10 +45,12 @@ absl::Status ResolveLearned(const TrainingRequest& request, const TrainingDefaul
                                            ? spec.build.k2 * defaults.latent_features
                                            : defaults.latent_features);
   MESHAE_RETURN_IF_ERROR(CheckAutoencoderConfig(spec.autoencoder));
+  // The training options were checked by CheckTrainingRequest (with the weight as given, or 0); either default of
+  // the distance weight is in range.
   spec.training = request.training;
   spec.training.distance_loss_weight = request.distance_loss_weight.value_or(
       spec.build.maps == PointMapSource::kGroundTruth ? 0.0 : 10.0);
-  return CheckAutoencoderTrainingOptions(spec.training);
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -63,7 +65,7 @@ TrainingDefaults TrainingDefaultsFor(DatasetLayout layout) {
   return defaults;
 }
 
-absl::StatusOr<ModelTrainingSpec> ResolveTraining(const TrainingRequest& request, const Dataset& dataset) {
+absl::Status CheckTrainingRequest(const TrainingRequest& request) {
   const ModelKindInfo& kind = KindInfo(request.kind);
   if (kind.train == nullptr) {
     return absl::InvalidArgumentError(absl::StrCat("model kind '", std::string(kind.name), "' cannot be trained"));
@@ -77,9 +79,21 @@ absl::StatusOr<ModelTrainingSpec> ResolveTraining(const TrainingRequest& request
   }
   if (request.learned_options_given && !kind.learned) {
     return absl::InvalidArgumentError(absl::StrCat("autoencoder options apply to learned kinds, not '",
-                                                   std::string(kind.name),
-                                                   "'"));
+                                                   std::string(kind.name), "'"));
   }
+  if (kind.learned) {
+    AutoencoderTrainingOptions training = request.training;
+    training.distance_loss_weight = request.distance_loss_weight.value_or(0.0);
+    MESHAE_RETURN_IF_ERROR(CheckAutoencoderTrainingOptions(training));
+  }
+  if (request.k1 && request.k2 && *request.k2 > *request.k1) {
+    return absl::InvalidArgumentError(absl::StrCat("need k2 <= k1, got k1 = ", *request.k1, ", k2 = ", *request.k2));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<ModelTrainingSpec> ResolveTraining(const TrainingRequest& request, const Dataset& dataset) {
+  MESHAE_RETURN_IF_ERROR(CheckTrainingRequest(request));
   ModelTrainingSpec spec;
   spec.kind = request.kind;
   spec.detail = request.detail;
@@ -87,7 +101,7 @@ absl::StatusOr<ModelTrainingSpec> ResolveTraining(const TrainingRequest& request
   MESHAE_ASSIGN_OR_RETURN(spec.split, ResolveSplit(request.split, dataset));
   const TrainingDefaults defaults = TrainingDefaultsFor(dataset.layout);
   MESHAE_ASSIGN_OR_RETURN(spec.build, ResolveBasis(request, dataset, defaults));
-  if (kind.learned) MESHAE_RETURN_IF_ERROR(ResolveLearned(request, defaults, spec));
+  if (KindInfo(request.kind).learned) MESHAE_RETURN_IF_ERROR(ResolveLearned(request, defaults, spec));
   return spec;
 }
 

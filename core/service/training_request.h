@@ -50,6 +50,12 @@ struct TrainingRequest {
   bool learned_options_given = false;
 };
 
+// The checks that need no dataset (the kind, the detail, learned options given to a kind that is not learned, the
+// training options, k2 <= k1 when both are set), so that a front end refuses them before it reads or writes any
+// data.
+// ResolveTraining runs them first; InvalidArgument naming the option, as ResolveTraining's.
+absl::Status CheckTrainingRequest(const TrainingRequest& request);
+
 // The spec TrainModel runs. InvalidArgument naming the option for anything out of range or that does not apply to
 // the kind, an unknown split or one without train shapes; FailedPrecondition for ground-truth maps on a dataset
 // without ground truth.

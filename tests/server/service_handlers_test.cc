@@ -49,7 +49,6 @@ class HandlersTest : public ::testing::Test {
     jobs_ = new TrainingJobs(store_, cache_);
     pool_ = new WorkerPool(1, kQueue);
     MeshaeServiceOptions service_options;
-    service_options.convert.ingest = latent_->options().ingest;
     service_options.data_root = scratch_->Sub("data");
     service_options.upload_root = scratch_->Sub("store/.uploads");
     service_options.token = kToken;
@@ -223,6 +222,18 @@ TEST_F(HandlersTest, RequestChecksAnswerInvalidArgumentNamingTheProblem) {
   s = stub_->Train(Context().get(), train, &op);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(s.error_message().find("nosplit"), std::string::npos) << s.error_message();
+
+  // What needs no data is refused before an upload is decoded or written.
+  pb::TrainRequest upload;
+  upload.set_name("x");
+  upload.set_kind("autoencoder");
+  upload.mutable_autoencoder()->set_augment_scale(2);
+  pb::UploadedShape* shape = upload.mutable_uploaded()->add_shapes();
+  shape->set_name("a");
+  shape->mutable_mesh()->set_draco("garbage");
+  s = stub_->Train(Context().get(), upload, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("augment_scale"), std::string::npos) << s.error_message();
 
   pb::InterpolateRequest interpolate;
   interpolate.mutable_a()->mutable_mesh()->set_draco("x");

@@ -139,7 +139,8 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--name", o->name, "model name in the manifest (default: the output directory's name)");
   cmd->add_option("--detail", o->detail, "linear codec decoder: none (default) or template")
       ->check(CLI::IsMember({"none", "template"}));
-  cmd->add_option("--epochs", o->training.epochs, "training epochs (default 150)")->check(CLI::Range(0, 1000000));
+  cmd->add_option("--epochs", o->training.epochs, "training epochs (default 150)")
+      ->check(CLI::Range(1, kMaxTrainingEpochs));
   cmd->add_option("--features", o->latent_features,
                   "latent features F (default: the dataset's, FAUST 22, GALLOP 40; global pooling: k2 x that)")
       ->check(CLI::Range(1, 65536));

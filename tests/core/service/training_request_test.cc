@@ -78,6 +78,23 @@ TEST(TrainingRequestTest, MapsAndTheDistanceLossFollowTheGroundTruth) {
   EXPECT_EQ(l.detail, "template");
 }
 
+TEST(TrainingRequestTest, WhatNeedsNoDatasetIsCheckedWithoutOne) {
+  EXPECT_TRUE(CheckTrainingRequest(Learned()).ok());
+  TrainingRequest detail = Learned();
+  detail.detail = "template";
+  EXPECT_EQ(CheckTrainingRequest(detail).code(), absl::StatusCode::kInvalidArgument);
+  TrainingRequest scale = Learned();
+  scale.training.augment_scale = 2;
+  EXPECT_EQ(CheckTrainingRequest(scale).code(), absl::StatusCode::kInvalidArgument);
+  TrainingRequest sizes;
+  sizes.k1 = 10;
+  sizes.k2 = 12;
+  EXPECT_EQ(CheckTrainingRequest(sizes).code(), absl::StatusCode::kInvalidArgument);
+  TrainingRequest linear;
+  linear.training.epochs = 0;  // options of a learned kind are not a linear model's concern
+  EXPECT_TRUE(CheckTrainingRequest(linear).ok());
+}
+
 TEST(TrainingRequestTest, EveryRefusalNamesTheOption) {
   const Dataset d = InMemoryDataset(DatasetLayout::kFaustR, GroundTruthKind::kVtsRows);
   auto refused = [&](const std::function<void(TrainingRequest&)>& change, const std::string& named) {
