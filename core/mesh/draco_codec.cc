@@ -326,6 +326,11 @@ absl::StatusOr<std::unique_ptr<draco::Mesh>> RunDecoder(std::string_view bytes, 
   if (!status.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("Draco could not decode the stream: ", status.error_msg_string()));
   }
+  // A stream is one mesh: bytes after it (up to the byte cap of them) are refused, not silently carried along.
+  if (buffer.remaining_size() > 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(buffer.remaining_size(), " bytes follow the end of the Draco mesh (", bytes.size(), " in all)"));
+  }
   return mesh;
 }
 

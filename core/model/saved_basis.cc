@@ -17,6 +17,7 @@
 #include "absl/strings/str_join.h"
 #include "core/common/binary_io.h"
 #include "core/common/content_hash.h"
+#include "core/common/quoted.h"
 #include "core/common/file_util.h"
 #include "core/common/status_macros.h"
 
@@ -425,7 +426,7 @@ absl::StatusOr<int> SavedBasis::TemplateIndex(const std::string& category) const
     if (templates[i].category == category) return static_cast<int>(i);
     categories.push_back(templates[i].category);
   }
-  return absl::NotFoundError(absl::StrCat("no template for category \"", category, "\"; the basis has: ",
+  return absl::NotFoundError(absl::StrCat("no template for category ", Quoted(category), "; the basis has: ",
                                           categories.empty() ? "none" : absl::StrJoin(categories, ", ")));
 }
 

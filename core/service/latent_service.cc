@@ -231,7 +231,10 @@ absl::StatusOr<LatentCode> LatentService::Combine(const std::vector<LatentCode>&
     }
     out.values += weights[i] * codes[i].values;
   }
-  if (!out.values.allFinite()) return absl::InvalidArgumentError("the combination overflows");
+  // Codes travel and decode as float: a sum beyond float's range would arrive as infinities.
+  if (!out.values.allFinite() || out.values.cwiseAbs().maxCoeff() > std::numeric_limits<float>::max()) {
+    return absl::InvalidArgumentError("the combination overflows the float range of a code");
+  }
   return out;
 }
 

@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/common/file_util.h"
+#include "core/common/quoted.h"
 #include "core/common/status_macros.h"
 #include "core/common/utc_time.h"
 #include "core/data/dataset.h"
@@ -87,7 +88,7 @@ absl::StatusOr<OperationStatus> TrainingJobs::Queue(std::shared_ptr<Job> job) {
 absl::StatusOr<OperationStatus> TrainingJobs::Get(const std::string& id) const {
   std::lock_guard<std::mutex> lock(mutex_);
   auto it = jobs_.find(id);
-  if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no operation '", id, "'"));
+  if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no operation ", Quoted(id)));
   OperationStatus status = it->second->status;
   if (!status.done()) status.elapsed_seconds = SecondsBetween(it->second->started, std::chrono::steady_clock::now());
   return status;
@@ -98,7 +99,7 @@ absl::StatusOr<OperationStatus> TrainingJobs::Cancel(const std::string& id) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     auto it = jobs_.find(id);
-    if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no operation '", id, "'"));
+    if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no operation ", Quoted(id)));
     job = it->second;
     if (job->status.done()) return job->status;
     job->cancel_requested = true;
@@ -122,7 +123,7 @@ absl::StatusOr<OperationStatus> TrainingJobs::WaitForChange(const std::string& i
                                                             std::chrono::milliseconds timeout) const {
   std::unique_lock<std::mutex> lock(mutex_);
   auto it = jobs_.find(id);
-  if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no operation '", id, "'"));
+  if (it == jobs_.end()) return absl::NotFoundError(absl::StrCat("no operation ", Quoted(id)));
   std::shared_ptr<Job> job = it->second;
   changed_.wait_for(lock, timeout, [&] { return job->status.revision > after_revision || job->status.done(); });
   OperationStatus status = job->status;

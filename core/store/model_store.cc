@@ -21,6 +21,7 @@
 #include "absl/strings/str_split.h"
 #include "core/common/content_hash.h"
 #include "core/common/file_util.h"
+#include "core/common/quoted.h"
 #include "core/common/status_macros.h"
 #include "core/common/utc_time.h"
 #include "spdlog/spdlog.h"
@@ -376,13 +377,13 @@ absl::Status CheckModelName(const std::string& name) {
     const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' ||
                     c == '.' || c == '-';
     if (!ok) {
-      return absl::InvalidArgumentError(absl::StrCat("model name \"", name, "\" has character 0x",
+      return absl::InvalidArgumentError(absl::StrCat("model name ", Quoted(name), " has character 0x",
                                                      absl::Hex(c, absl::kZeroPad2), " at offset ", i,
                                                      "; allowed are [A-Za-z0-9_.-]"));
     }
   }
   if (name[0] == '.' || name[0] == '-') {
-    return absl::InvalidArgumentError(absl::StrCat("model name \"", name, "\" must not start with '", name.substr(0, 1), "'"));
+    return absl::InvalidArgumentError(absl::StrCat("model name ", Quoted(name), " must not start with ", Quoted(name.substr(0, 1))));
   }
   return absl::OkStatus();
 }
@@ -567,14 +568,14 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Get(const std::st
   std::lock_guard<std::mutex> lock(mutex_);
   const auto it = models_.find(name);
   if (it == models_.end() || it->second.empty()) {
-    return absl::NotFoundError(absl::StrCat("no model named \"", name, "\" in store ", root_));
+    return absl::NotFoundError(absl::StrCat("no model named ", Quoted(name), " in store ", root_));
   }
   if (version == 0) return it->second.rbegin()->second;
   const auto v = it->second.find(version);
   if (v == it->second.end()) {
     std::vector<int64_t> available;
     for (const auto& [n, m] : it->second) available.push_back(n);
-    return absl::NotFoundError(absl::StrCat("model \"", name, "\" has no version ", version,
+    return absl::NotFoundError(absl::StrCat("model ", Quoted(name), " has no version ", version,
                                             "; available versions: ", absl::StrJoin(available, ", ")));
   }
   return v->second;

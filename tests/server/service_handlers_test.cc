@@ -210,6 +210,15 @@ TEST_F(HandlersTest, RequestChecksAnswerInvalidArgumentNamingTheProblem) {
   s = stub_->CancelOperation(Context().get(), get, &op);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
 
+  // An untrusted id is quoted short and escaped in the answer (and so in the log line).
+  get.set_id(std::string(1 << 20, 'i') + "\nforged log line");
+  s = stub_->GetOperation(Context().get(), get, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_LT(s.error_message().size(), 200u);
+  get.set_id("op\n1");
+  s = stub_->GetOperation(Context().get(), get, &op);
+  EXPECT_EQ(s.error_message(), "no operation \"op\\x0a1\"");
+
   pb::TrainRequest train;
   train.set_name("x");
   train.set_server_dataset("synth");
@@ -343,6 +352,18 @@ TEST_F(HandlersTest, TrainsServesEncodesDecodesAndInterpolates) {
   while (combined->Read(&item)) {
   }
   EXPECT_EQ(combined->Finish().error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+
+  // Weights that take a code beyond float's range are refused, not answered with infinities.
+  combine.mutable_model()->set_name("linear");
+  combine.mutable_combinations(0)->set_weights(0, 1e300);
+  combine.set_codes_only(true);
+  auto huge_context = Context();
+  auto huge = stub_->Combine(huge_context.get(), combine);
+  while (huge->Read(&item)) {
+  }
+  const grpc::Status overflow = huge->Finish();
+  EXPECT_EQ(overflow.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(overflow.error_message().find("float range"), std::string::npos) << overflow.error_message();
 }
 
 }  // namespace

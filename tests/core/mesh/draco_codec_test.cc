@@ -100,6 +100,19 @@ TEST_P(DracoRoundTripTest, WithinQuantisationBoundWithIdenticalFaces) {
 INSTANTIATE_TEST_SUITE_P(BitsAndLevels, DracoRoundTripTest,
                          ::testing::Combine(::testing::Values(8, 14, 20), ::testing::Values(0, 7, 10)));
 
+TEST(DracoCodecTest, BytesAfterTheMeshAreRefused) {
+  const TriMesh mesh = MakeIcosphere(2);
+  for (const int level : {0, 7}) {
+    DracoEncodeOptions options;
+    options.compression_level = level;
+    const std::string bytes = EncodeDraco(mesh, options).value();
+    ASSERT_TRUE(DecodeDraco(bytes).ok()) << level;  // the stream alone decodes, to its last byte
+    const absl::StatusOr<TriMesh> padded = DecodeDraco(bytes + std::string(4096, '\0'));
+    EXPECT_EQ(padded.status().code(), absl::StatusCode::kInvalidArgument) << level;
+    EXPECT_THAT(std::string(padded.status().message()), ::testing::HasSubstr("4096 bytes follow")) << level;
+  }
+}
+
 TEST(DracoCodecTest, DefaultOptionsRoundTrip) {
   const TriMesh mesh = MakeIcosphere(2);
   absl::StatusOr<std::string> bytes = EncodeDraco(mesh);
