@@ -22,6 +22,7 @@
 #include "server/meshae_service.h"
 #include "server/worker_pool.h"
 #include "tests/testing/scratch_dir.h"
+#include "tests/testing/small_collection.h"
 #include "wire/draco_wire.h"
 
 namespace meshae::server {
@@ -37,12 +38,7 @@ class HandlersTest : public ::testing::Test {
   static void SetUpTestSuite() {
     nn::ConfigureTorchThreads(1);
     scratch_ = new testing::ScratchDir("handlers_test");
-    SyntheticCollectionOptions options;
-    options.shapes_per_category = 3;
-    options.min_vertices = 300;
-    options.max_vertices = 360;
-    options.num_landmarks = 100;
-    WriteSyntheticCollection(GenerateSyntheticCollection(options).value(), scratch_->Sub("data/synth")).IgnoreError();
+    testing::WriteSmallCollection(scratch_->Sub("data/synth")).IgnoreError();
     store_ = ModelStore::Open(scratch_->Sub("store")).value().release();
     cache_ = new OperatorCache();
     latent_ = new LatentService(store_, cache_);

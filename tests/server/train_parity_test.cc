@@ -20,6 +20,7 @@
 #include "server/meshae_service.h"
 #include "server/worker_pool.h"
 #include "tests/testing/scratch_dir.h"
+#include "tests/testing/small_collection.h"
 #include "tests/tools/lab/lab_runner.h"
 
 namespace meshae::server {
@@ -32,14 +33,7 @@ class TrainParityTest : public ::testing::Test {
  protected:
   void SetUp() override {
     nn::ConfigureTorchThreads(1);  // as meshae-lab's --torch-threads 1: the same reductions, the same losses
-    SyntheticCollectionOptions options;
-    options.categories = {ShapeCategory::kWorm};
-    options.shapes_per_category = 3;
-    options.min_vertices = 300;
-    options.max_vertices = 360;
-    options.num_landmarks = 100;
-    ASSERT_TRUE(
-        WriteSyntheticCollection(GenerateSyntheticCollection(options).value(), scratch_.Sub("data/synth")).ok());
+    ASSERT_TRUE(testing::WriteSmallCollection(scratch_.Sub("data/synth"), {ShapeCategory::kWorm}).ok());
     store_ = ModelStore::Open(scratch_.Sub("store")).value();
     latent_ = std::make_unique<LatentService>(store_.get(), &cache_);
     jobs_ = std::make_unique<TrainingJobs>(store_.get(), &cache_);

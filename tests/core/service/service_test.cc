@@ -23,6 +23,7 @@
 #include "core/service/training_jobs.h"
 #include "core/service/training_request.h"
 #include "tests/testing/scratch_dir.h"
+#include "tests/testing/small_collection.h"
 
 namespace meshae {
 namespace {
@@ -317,13 +318,7 @@ class AutoencoderJobsTest : public ::testing::Test {
     data_scratch_ = new testing::ScratchDir("service_ae_data");
     store_scratch_ = new testing::ScratchDir("service_ae_store");
     data_dir_ = new std::string(data_scratch_->Sub("synthetic"));
-    SyntheticCollectionOptions options;
-    options.categories = {ShapeCategory::kWorm};
-    options.shapes_per_category = 3;
-    options.min_vertices = 300;
-    options.max_vertices = 360;
-    options.num_landmarks = 100;
-    WriteSyntheticCollection(GenerateSyntheticCollection(options).value(), *data_dir_).IgnoreError();
+    testing::WriteSmallCollection(*data_dir_, {ShapeCategory::kWorm}).IgnoreError();
     store_ = ModelStore::Open(store_scratch_->Sub("store")).value().release();
     cache_ = new OperatorCache();
     jobs_ = new TrainingJobs(store_, cache_);
