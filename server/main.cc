@@ -155,13 +155,14 @@ absl::Status LoadStore(meshae::ModelStore& store, const ServerConfig& config) {
 // training jobs cancelled, in-flight calls drained for the grace period).
 struct ServingLoop {
   ServingLoop(const ServerConfig& c, meshae::ModelStore& s, meshae::TrainingJobs& j, meshae::server::WorkerPool& p,
-              grpc::Server& g, int fd)
-      : config(c), store(s), jobs(j), pool(p), server(g), signal_fd(fd) {}
+              meshae::server::WorkerPool& tp, grpc::Server& g, int fd)
+      : config(c), store(s), jobs(j), pool(p), training_pool(tp), server(g), signal_fd(fd) {}
 
   const ServerConfig& config;
   meshae::ModelStore& store;
   meshae::TrainingJobs& jobs;
   meshae::server::WorkerPool& pool;
+  meshae::server::WorkerPool& training_pool;
   grpc::Server& server;
   int signal_fd;
 
@@ -196,7 +197,10 @@ struct ServingLoop {
     const auto grace = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
         std::chrono::duration<double>(std::max(0.0, config.shutdown_grace_seconds)));
     const auto pool_deadline = std::chrono::steady_clock::now() + grace;
-    std::thread drain([&] { pool.Shutdown(pool_deadline); });
+    std::thread drain([&] {
+      pool.Shutdown(pool_deadline);
+      training_pool.Shutdown(pool_deadline);
+    });
     server.Shutdown(std::chrono::system_clock::now() +
                     std::chrono::duration_cast<std::chrono::system_clock::duration>(grace));
     drain.join();
@@ -265,13 +269,16 @@ int Run(const ServerConfig& config) {
   meshae::TrainingJobs jobs(store->get(), &cache);
   const int workers = std::max(1, config.workers);
   ms::WorkerPool pool(workers, config.queue < 0 ? 2 * workers : config.queue);
+  // Train's own work (dataset lookup, upload writing) on one thread, queued like the jobs it starts.
+  ms::WorkerPool training_pool(1, meshae::TrainingJobsOptions{}.max_queued);
   ms::MeshaeServiceOptions service_options;
   service_options.convert.max_code_entries = latent_options.max_code_entries;
   service_options.data_root = config.data_root;
   service_options.upload_root = (*uploads)->directory();
   service_options.token = token;
   service_options.max_watchers = config.max_watchers;
-  auto service = std::make_unique<ms::MeshaeServiceImpl>(&latent, &jobs, store->get(), &pool, service_options);
+  auto service = std::make_unique<ms::MeshaeServiceImpl>(&latent, &jobs, store->get(), &pool, service_options,
+                                                         &training_pool);
 
   int port = 0;
   std::unique_ptr<grpc::Server> server = StartServer(config, service.get(), *credentials, &port);
@@ -289,7 +296,7 @@ int Run(const ServerConfig& config) {
                config.data_root.empty() ? "(none)" : config.data_root, token.empty() ? "" : ", token auth",
                config.tls_cert.empty() ? "" : ", TLS");
 
-  ServingLoop loop(config, **store, jobs, pool, *server, signal_fd);
+  ServingLoop loop(config, **store, jobs, pool, training_pool, *server, signal_fd);
   std::thread rescanner([&] { loop.Rescan(); });
   std::thread signal_thread([&] { loop.StopOnSignal(); });
   server->Wait();

@@ -5,7 +5,7 @@
 namespace meshae::server {
 
 MeshaeServiceImpl::MeshaeServiceImpl(LatentService* latent, TrainingJobs* jobs, ModelStore* store,
-                                     WorkerPool* pool, MeshaeServiceOptions options)
+                                     WorkerPool* pool, MeshaeServiceOptions options, WorkerPool* training_pool)
     : latent_(latent),
       jobs_(jobs),
       store_(store),
@@ -15,6 +15,7 @@ MeshaeServiceImpl::MeshaeServiceImpl(LatentService* latent, TrainingJobs* jobs, 
       }()),
       auth_(options_.token),
       setup_{&auth_, pool},
+      training_setup_{&auth_, training_pool != nullptr ? training_pool : pool},
       watcher_slots_(options_.max_watchers) {}
 
 }  // namespace meshae::server

@@ -33,9 +33,10 @@ struct MeshaeServiceOptions {
 
 class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {
  public:
-  // Everything pointed to must outlive the service.
+  // Everything pointed to must outlive the service. `training_pool` runs Train's own work (resolving a server
+  // dataset, writing an upload), so that a Train is never starved behind Encodes; null: `pool` does.
   MeshaeServiceImpl(LatentService* latent, TrainingJobs* jobs, ModelStore* store, WorkerPool* pool,
-                    MeshaeServiceOptions options);
+                    MeshaeServiceOptions options, WorkerPool* training_pool = nullptr);
   ~MeshaeServiceImpl() override = default;  // watcher_slots_ waits for the watcher threads to end
 
   grpc::ServerUnaryReactor* Encode(grpc::CallbackServerContext* context, const meshae::v1::EncodeRequest* request,
@@ -90,6 +91,7 @@ class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {
   const MeshaeServiceOptions options_;
   const BearerAuth auth_;
   const CallSetup setup_;
+  const CallSetup training_setup_;  // Train: its own pool
   WatcherSlots watcher_slots_;
 };
 

@@ -43,7 +43,7 @@ absl::Status MeshaeServiceImpl::StartTraining(const pb::TrainRequest& request, T
 grpc::ServerUnaryReactor* MeshaeServiceImpl::Train(grpc::CallbackServerContext* context,
                                                    const pb::TrainRequest* request, pb::Operation* response) {
   // What needs no data is refused at once (the request translated once, here); resolving a server dataset lists a
-  // directory, and uploaded data is decoded and written: both on the pool.
+  // directory, and uploaded data is decoded and written: both on Train's own pool, which Encodes cannot fill.
   auto training = std::make_shared<TrainingRequest>();
   auto check = [request, training]() -> absl::Status {
     MESHAE_RETURN_IF_ERROR(CheckModelName(request->name()));
@@ -53,7 +53,7 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::Train(grpc::CallbackServerContext* 
     MESHAE_ASSIGN_OR_RETURN(*training, TrainingRequestFromProto(*request));
     return CheckTrainingRequest(*training);
   };
-  return AnswerUnary(setup_, "Train", context, RunOn::kPool, check,
+  return AnswerUnary(training_setup_, "Train", context, RunOn::kPool, check,
                      [this, request, response, training](const CancelCheck&) {
                        return StartTraining(*request, std::move(*training), response);
                      });

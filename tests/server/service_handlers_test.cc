@@ -44,11 +44,12 @@ class HandlersTest : public ::testing::Test {
     latent_ = new LatentService(store_, cache_);
     jobs_ = new TrainingJobs(store_, cache_);
     pool_ = new WorkerPool(1, kQueue);
+    training_pool_ = new WorkerPool(1, kQueue);
     MeshaeServiceOptions service_options;
     service_options.data_root = scratch_->Sub("data");
     service_options.upload_root = scratch_->Sub("store/.uploads");
     service_options.token = kToken;
-    service_ = new MeshaeServiceImpl(latent_, jobs_, store_, pool_, service_options);
+    service_ = new MeshaeServiceImpl(latent_, jobs_, store_, pool_, service_options, training_pool_);
     grpc::ServerBuilder builder;
     builder.RegisterService(service_);
     server_ = builder.BuildAndStart().release();
@@ -59,9 +60,11 @@ class HandlersTest : public ::testing::Test {
     jobs_->Shutdown();
     server_->Shutdown();
     pool_->Shutdown(std::chrono::steady_clock::now());
+    training_pool_->Shutdown(std::chrono::steady_clock::now());
     delete server_;
     delete service_;
     delete pool_;
+    delete training_pool_;
     delete jobs_;
     delete latent_;
     delete cache_;
@@ -111,6 +114,7 @@ class HandlersTest : public ::testing::Test {
   static LatentService* latent_;
   static TrainingJobs* jobs_;
   static WorkerPool* pool_;
+  static WorkerPool* training_pool_;
   static MeshaeServiceImpl* service_;
   static grpc::Server* server_;
   static pb::Meshae::Stub* stub_;
@@ -121,6 +125,7 @@ OperatorCache* HandlersTest::cache_ = nullptr;
 LatentService* HandlersTest::latent_ = nullptr;
 TrainingJobs* HandlersTest::jobs_ = nullptr;
 WorkerPool* HandlersTest::pool_ = nullptr;
+WorkerPool* HandlersTest::training_pool_ = nullptr;
 MeshaeServiceImpl* HandlersTest::service_ = nullptr;
 grpc::Server* HandlersTest::server_ = nullptr;
 pb::Meshae::Stub* HandlersTest::stub_ = nullptr;
@@ -281,9 +286,22 @@ TEST_F(HandlersTest, AFullPoolAnswersResourceExhaustedAndKeepsServing) {
   const grpc::Status busy = stub_->Encode(Context().get(), request, &response);
   EXPECT_EQ(busy.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
   EXPECT_NE(busy.error_message().find("server busy"), std::string::npos) << busy.error_message();
-  // Cheap calls are answered on the gRPC thread meanwhile.
+  // Cheap calls are answered on the gRPC thread meanwhile, and Train on its own pool: never starved by Encodes.
   pb::ListModelsResponse models;
   EXPECT_TRUE(stub_->ListModels(Context().get(), pb::ListModelsRequest(), &models).ok());
+  pb::TrainRequest train;
+  train.set_name("while-busy");
+  train.set_server_dataset("synth");
+  train.set_k1(12);
+  train.set_k2(10);
+  pb::Operation op;
+  const grpc::Status trained = stub_->Train(Context().get(), train, &op);
+  EXPECT_TRUE(trained.ok()) << trained.error_message();
+  if (trained.ok()) {
+    pb::GetOperationRequest cancel;
+    cancel.set_id(op.id());
+    EXPECT_TRUE(stub_->CancelOperation(Context().get(), cancel, &op).ok());
+  }
   release.set_value();
   for (int i = 0; i <= kQueue; ++i) {
     if (submitted[i]) done[i].get_future().wait();
