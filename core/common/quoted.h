@@ -11,12 +11,12 @@
 
 namespace meshae {
 
-inline std::string Quoted(std::string_view text, size_t max_bytes = 64) {
-  std::string out = "\"";
+inline std::string Quoted(std::string_view text, size_t max_bytes = 64, char quote = '"') {
+  std::string out(1, quote);
   const size_t shown = text.size() < max_bytes ? text.size() : max_bytes;
   for (size_t i = 0; i < shown; ++i) {
     const unsigned char c = static_cast<unsigned char>(text[i]);
-    if (c == '"' || c == '\\') {
+    if (c == static_cast<unsigned char>(quote) || c == '\\') {
       out += '\\';
       out += static_cast<char>(c);
     } else if (c >= 0x20 && c < 0x7f) {
@@ -25,7 +25,7 @@ inline std::string Quoted(std::string_view text, size_t max_bytes = 64) {
       out += absl::StrFormat("\\x%02x", c);
     }
   }
-  out += '"';
+  out += quote;
   if (shown < text.size()) out += absl::StrFormat(" (+%d more bytes)", text.size() - shown);
   return out;
 }

@@ -2,6 +2,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "core/common/quoted.h"
 #include "core/fmap/spectral_pooling.h"
 
 namespace meshae {
@@ -11,8 +12,8 @@ const char* CodecDetailName(CodecDetail detail) { return detail == CodecDetail::
 absl::StatusOr<CodecDetail> ParseCodecDetail(std::string_view name) {
   if (name == CodecDetailName(CodecDetail::kNone)) return CodecDetail::kNone;
   if (name == CodecDetailName(CodecDetail::kTemplate)) return CodecDetail::kTemplate;
-  return absl::InvalidArgumentError(absl::StrCat("decoder detail '", std::string(name.substr(0, 32)),
-                                                 name.size() > 32 ? "...'" : "'", " is none of none, template"));
+  return absl::InvalidArgumentError(
+      absl::StrCat("decoder detail ", Quoted(name, 32, '\''), " is none of none, template"));
 }
 
 absl::StatusOr<LinearSpectralCodec> LinearSpectralCodec::Create(const Eigen::MatrixXd& template_basis,

@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/common/quoted.h"
 #include "core/common/status_macros.h"
 #include "core/service/model_kinds.h"
 
@@ -30,8 +31,8 @@ absl::StatusOr<CodecLoadOptions> ParseCodecLoadPrecision(std::string_view choice
   if (choice == "model") return options;
   absl::StatusOr<nn::MatmulPrecision> forced = nn::ParseMatmulPrecision(choice);
   if (!forced.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat("precision '", std::string(choice.substr(0, 32)),
-                                                   "' is none of model, float32, bfloat16"));
+    return absl::InvalidArgumentError(absl::StrCat("precision ", Quoted(choice, 32, '\''),
+                                                   " is none of model, float32, bfloat16"));
   }
   options.matmul_precision = *forced;
   return options;

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/common/quoted.h"
 #include "core/model/autoencoder_model.h"
 #include "core/service/autoencoder_kind.h"
 #include "core/service/linear_kind.h"
@@ -78,9 +79,8 @@ absl::StatusOr<ModelKind> ParseModelKind(std::string_view name) {
     if (k.name == name) return k.kind;
   }
   // A client's string: quote its start only.
-  return absl::InvalidArgumentError(absl::StrCat("model kind '", std::string(name.substr(0, 32)),
-                                                 name.size() > 32 ? "...'" : "'",
-                                                 " is none of ", ModelKindNames()));
+  return absl::InvalidArgumentError(
+      absl::StrCat("model kind ", Quoted(name, 32, '\''), " is none of ", ModelKindNames()));
 }
 
 absl::StatusOr<ModelKind> StoredModelKind(const ModelManifest& manifest) {

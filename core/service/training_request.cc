@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "absl/strings/str_cat.h"
+#include "core/common/quoted.h"
 #include "core/common/status_macros.h"
 #include "core/fmap/linear_codec.h"
 
@@ -73,7 +74,7 @@ absl::Status CheckTrainingRequest(const TrainingRequest& request) {
   if (kind.decoder_detail) {
     MESHAE_RETURN_IF_ERROR(ParseCodecDetail(request.detail).status());
   } else if (request.detail != CodecDetailName(CodecDetail::kNone)) {
-    return absl::InvalidArgumentError(absl::StrCat("detail '", request.detail.substr(0, 32), "': kind '",
+    return absl::InvalidArgumentError(absl::StrCat("detail ", Quoted(request.detail, 32, '\''), ": kind '",
                                                    std::string(kind.name),
                                                    "' has no decoder detail (only linear models do)"));
   }

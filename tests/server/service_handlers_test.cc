@@ -80,13 +80,19 @@ class HandlersTest : public ::testing::Test {
     return context;
   }
 
-  // Trains a linear model `name` on the server dataset (k1 12, k2 10) and waits until it is published.
-  static pb::Operation TrainAndWait(const std::string& name) {
+  // A linear model `name` on the server dataset, k1 12, k2 10.
+  static pb::TrainRequest LinearTrainRequest(const std::string& name) {
     pb::TrainRequest request;
     request.set_name(name);
     request.set_server_dataset("synth");
     request.set_k1(12);
     request.set_k2(10);
+    return request;
+  }
+
+  // Trains LinearTrainRequest(name) and waits until it is published.
+  static pb::Operation TrainAndWait(const std::string& name) {
+    const pb::TrainRequest request = LinearTrainRequest(name);
     pb::Operation op;
     const grpc::Status started = stub_->Train(Context().get(), request, &op);
     EXPECT_TRUE(started.ok()) << started.error_message();
@@ -289,13 +295,8 @@ TEST_F(HandlersTest, AFullPoolAnswersResourceExhaustedAndKeepsServing) {
   // Cheap calls are answered on the gRPC thread meanwhile, and Train on its own pool: never starved by Encodes.
   pb::ListModelsResponse models;
   EXPECT_TRUE(stub_->ListModels(Context().get(), pb::ListModelsRequest(), &models).ok());
-  pb::TrainRequest train;
-  train.set_name("while-busy");
-  train.set_server_dataset("synth");
-  train.set_k1(12);
-  train.set_k2(10);
   pb::Operation op;
-  const grpc::Status trained = stub_->Train(Context().get(), train, &op);
+  const grpc::Status trained = stub_->Train(Context().get(), LinearTrainRequest("while-busy"), &op);
   EXPECT_TRUE(trained.ok()) << trained.error_message();
   if (trained.ok()) {
     pb::GetOperationRequest cancel;
