@@ -249,19 +249,22 @@ class Client::Impl {
     return s;
   }
 
-  // Runs `call(ctx)` with a fresh context per attempt, retrying UNAVAILABLE (and RESOURCE_EXHAUSTED when
-  // busy_retries > 0) with backoff.
+  // Runs `call(ctx)` with a fresh context per attempt, retrying UNAVAILABLE (for a call that is not idempotent only
+  // the UNAVAILABLE that proves nothing was sent: RetryReasonOf) up to max_attempts, and the server's busy refusal
+  // busy_retries times, with backoff.
   template <typename Call>
-  absl::Status Unary(std::chrono::milliseconds deadline, Call call) {
+  absl::Status Unary(std::chrono::milliseconds deadline, Call call,
+                     Idempotency idempotency = Idempotency::kIdempotent) {
     const int attempts = std::max(1, options_.max_attempts);
     int unavailable = 0, busy = 0;
     for (;;) {
       grpc::ClientContext ctx;
       Setup(&ctx, deadline);
       const grpc::Status last = call(&ctx);
-      if (last.error_code() == grpc::StatusCode::UNAVAILABLE) {
+      const RetryReason reason = RetryReasonOf(wire::FromGrpcStatus(last), idempotency);
+      if (reason == RetryReason::kUnavailable) {
         if (++unavailable >= attempts) return Exhausted(last, unavailable);
-      } else if (last.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED && busy < options_.busy_retries) {
+      } else if (reason == RetryReason::kServerBusy && busy < options_.busy_retries) {
         ++busy;
         // A full queue drains in about one call's time: short waits keep the server busy.
         std::this_thread::sleep_for(Backoff(busy - 1, 1000));
@@ -502,7 +505,8 @@ class Client::Impl {
     return absl::OkStatus();
   }
 
-  absl::StatusOr<OperationData> Train(const TrainRequestData& data) {
+  absl::StatusOr<OperationData> Train(const TrainRequestData& data, const RetryOptions& retry,
+                                      const RetryObserver& on_wait) {
     if (data.server_dataset.empty() == data.local_dataset_dir.empty()) {
       return absl::InvalidArgumentError("Train needs exactly one of a server dataset name or a local dataset dir");
     }
@@ -542,10 +546,18 @@ class Client::Impl {
       o->set_k_eig(a.k_eig);
     }
     MESHAE_RETURN_IF_ERROR(CheckSize(request, "Train"));
+    // Train is not idempotent: an accepted Train is a training job, and sending it again would start a second one.
+    // Both retry loops (Unary's quick one for a refused connection and CallWithRetry's) therefore take
+    // kNotIdempotent, which retries only answers that prove the server did not take the request.
     pb::Operation response;
-    MESHAE_RETURN_IF_ERROR(Unary(data.deadline, [&](grpc::ClientContext* ctx) {
-      return stub_->Train(ctx, request, &response);
-    }));
+    MESHAE_RETURN_IF_ERROR(CallWithRetry(
+        retry, Idempotency::kNotIdempotent,
+        [&] {
+          return Unary(
+              data.deadline, [&](grpc::ClientContext* ctx) { return stub_->Train(ctx, request, &response); },
+              Idempotency::kNotIdempotent);
+        },
+        on_wait));
     return FromProto(response);
   }
 
@@ -717,7 +729,13 @@ absl::StatusOr<MatchResultData> Client::Match(const TriMesh& source, const TriMe
   return impl_->Match(source, target, model, version, include_fmap);
 }
 
-absl::StatusOr<OperationData> Client::Train(const TrainRequestData& request) { return impl_->Train(request); }
+absl::StatusOr<OperationData> Client::Train(const TrainRequestData& request) {
+  return impl_->Train(request, RetryOptions::Disabled(), nullptr);
+}
+absl::StatusOr<OperationData> Client::Train(const TrainRequestData& request, const RetryOptions& retry,
+                                            const RetryObserver& on_wait) {
+  return impl_->Train(request, retry, on_wait);
+}
 absl::StatusOr<OperationData> Client::GetOperation(const std::string& id) { return impl_->GetOperation(id); }
 absl::StatusOr<OperationData> Client::WatchOperation(const std::string& id,
                                                      const std::function<void(const OperationData&)>& on_update,

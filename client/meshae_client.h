@@ -7,7 +7,9 @@
 //   - sets a deadline (ClientOptions::deadline; Train and WatchOperation take their own),
 //   - sends "authorization: Bearer <token>" when ClientOptions::token is set,
 //   - retries UNAVAILABLE with exponential backoff and jitter, up to max_attempts attempts in all (a stream is
-//     retried only while no message has arrived from it); RESOURCE_EXHAUSTED only when busy_retries > 0,
+//     retried only while no message has arrived from it; Train only when the UNAVAILABLE proves the request never
+//     reached the server, client/retry_policy.h), and the server's busy refusal (RESOURCE_EXHAUSTED "server busy:
+//     ...", never a size cap) only when busy_retries > 0,
 //   - returns the server's gRPC status as an absl::Status with the same code and message (wire/status_convert.h).
 //
 // Meshes are uploaded with the wire's Draco options (wire/draco_wire.h): Draco's sequential method, which keeps the
@@ -26,6 +28,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "client/retry_policy.h"
 #include "core/mesh/tri_mesh.h"
 
 namespace meshae::client {
@@ -42,8 +45,9 @@ struct ClientOptions {
   std::chrono::milliseconds initial_backoff{200};  // doubled per retry (x0.5..1.5 jitter), at most 10 s
   int64_t max_message_bytes = int64_t{64} << 20;   // send and receive; larger uploads are refused client-side
   int upload_position_bits = 14;                   // Draco quantisation of uploads (wire::kDefaultPositionBits)
-  // Unary calls answered RESOURCE_EXHAUSTED (the server's queue is full) are retried this many times with the
-  // same backoff. 0 (default): not retried, since the code also means "input over a cap". Batch mode sets it.
+  // Unary calls refused because the server's queue is full (IsServerBusy: RESOURCE_EXHAUSTED with the server's
+  // busy message; a cap's RESOURCE_EXHAUSTED never is) are retried this many times, after short waits. 0 (default):
+  // the refusal is returned, for callers that schedule their own retries (RunBatch, Train with RetryOptions).
   int busy_retries = 0;
 };
 
@@ -269,6 +273,13 @@ class Client {
                                         int64_t version = 0, bool include_fmap = false);
 
   absl::StatusOr<OperationData> Train(const TrainRequestData& request);
+  // Train, sent again after a wait (`retry`: backoff and time budget) while the answer proves that no job was
+  // started: the server's busy refusal (its Train pool or its training queue full), a connection that was never
+  // made, a server shutting down (RetryReasonOf with Idempotency::kNotIdempotent). Any other answer is returned at
+  // once: a Train the server may have accepted is never sent twice. The request (an upload included) is built
+  // once. on_wait (optional) is told of each wait before it starts.
+  absl::StatusOr<OperationData> Train(const TrainRequestData& request, const RetryOptions& retry,
+                                      const RetryObserver& on_wait = nullptr);
   absl::StatusOr<OperationData> GetOperation(const std::string& id);
   // Calls on_update for every message until the operation is done; returns the last one. The stream has no
   // deadline unless `deadline` is positive. A lost connection before any message is retried; after one, the

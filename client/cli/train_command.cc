@@ -5,6 +5,10 @@
 //              [--dropout] [--dropout-probability P] [--augment-rotation x|y|z] [--augment-scale S]
 //              [--weight-average D] [--k-eig N]
 //              (0 or absent: the server's defaults, docs/design.md section 7)
+//              [--retry-seconds 120]
+// A Train the server refuses as busy (its queue full) or that cannot connect is sent again with backoff for up to
+// --retry-seconds (0: not retried), with a line per wait on stderr; any other answer, and any answer that may come
+// after the server accepted the job, ends the command (Client::Train with RetryOptions, client/retry_policy.h).
 // Prints the operation id at once. --wait follows the job (WatchOperation) with a progress bar on stderr and
 // exits non-zero when it fails or is cancelled. --dataset uploads a local dataset directory (client/meshae_client.h).
 #include <cstdio>
@@ -27,6 +31,7 @@ struct TrainArgs {
   bool wait = false;
   double upload_deadline_seconds = 600;
   double distance_loss_weight = -1;  // -1: not given
+  double retry_seconds = 120;
 };
 
 int RunTrain(const GlobalOptions& global, TrainArgs args) {
@@ -36,7 +41,12 @@ int RunTrain(const GlobalOptions& global, TrainArgs args) {
   if (!args.request.local_dataset_dir.empty()) {
     std::fprintf(stderr, "meshae: train: uploading %s\n", args.request.local_dataset_dir.c_str());
   }
-  absl::StatusOr<OperationData> op = (*client)->Train(args.request);
+  client::RetryOptions retry;
+  retry.max_retry_time = std::chrono::milliseconds(static_cast<int64_t>(args.retry_seconds * 1000));
+  absl::StatusOr<OperationData> op = (*client)->Train(args.request, retry, [](const client::RetryWait& wait) {
+    std::fprintf(stderr, "meshae: train: %s (%s)\n", client::DescribeRetryWait(wait).c_str(),
+                 std::string(wait.status.message()).c_str());
+  });
   if (!op.ok()) return Fail("train", op.status());
   std::printf("%s\n", op->id.c_str());
   std::fflush(stdout);
@@ -131,6 +141,10 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
   cmd->add_flag("--wait", args->wait, "follow the job with a progress bar; exit non-zero unless it succeeds");
   cmd->add_option("--upload-deadline-seconds", args->upload_deadline_seconds, "deadline of the Train call itself")
       ->check(CLI::PositiveNumber);
+  cmd->add_option("--retry-seconds", args->retry_seconds,
+                  "keep sending a Train the server refuses as busy (or cannot take: connection refused) for up to "
+                  "this long, with backoff; 0: give up at once")
+      ->check(CLI::NonNegativeNumber);
   cmd->callback([&global, &exit_code, args] {
     if (args->request.local_dataset_dir.empty() && args->request.server_dataset.empty()) {
       std::fprintf(stderr, "train: one of --dataset or --server-dataset is required\n");
