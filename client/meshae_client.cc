@@ -507,12 +507,16 @@ class Client::Impl {
 
   absl::StatusOr<OperationData> Train(const TrainRequestData& data, const RetryOptions& retry,
                                       const RetryObserver& on_wait) {
-    if (data.server_dataset.empty() == data.local_dataset_dir.empty()) {
-      return absl::InvalidArgumentError("Train needs exactly one of a server dataset name or a local dataset dir");
-    }
     pb::TrainRequest request;
     request.set_name(data.name);
-    if (!data.server_dataset.empty()) {
+    if (!data.resume_operation.empty()) {
+      if (!data.server_dataset.empty() || !data.local_dataset_dir.empty()) {
+        return absl::InvalidArgumentError("a resumed Train takes no dataset: the operation's own is used");
+      }
+      request.set_resume_operation(data.resume_operation);
+    } else if (data.server_dataset.empty() == data.local_dataset_dir.empty()) {
+      return absl::InvalidArgumentError("Train needs exactly one of a server dataset name or a local dataset dir");
+    } else if (!data.server_dataset.empty()) {
       request.set_server_dataset(data.server_dataset);
       request.set_split(data.split);
     } else {

@@ -228,6 +228,9 @@ struct TrainRequestData {
   std::string detail;  // "" | "none" | "template"
   AutoencoderOptionsData autoencoder;  // sent only when some field is set (kind "autoencoder")
   std::chrono::milliseconds deadline{300000};  // the Train call itself (the upload can be large)
+  // Set: continue this INTERRUPTED operation from its last checkpoint (its own request is resumed; no dataset
+  // and no other setting may be given, `name` may be empty).
+  std::string resume_operation;
 };
 
 class Client {

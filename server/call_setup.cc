@@ -1,5 +1,6 @@
 #include "server/call_setup.h"
 
+#include <algorithm>
 #include <atomic>
 #include <exception>
 #include <random>
@@ -73,15 +74,19 @@ absl::Status Admit(const CallSetup& setup, grpc::CallbackServerContext* context,
   return check ? check() : absl::OkStatus();
 }
 
-bool SubmitToPool(WorkerPool& pool, std::function<void()> run, std::function<void(absl::Status)> finish) {
-  const bool queued = pool.TrySubmit(std::move(run), [finish] { finish(ShuttingDownError()); });
+int RequestCost(size_t request_bytes) {
+  return 1 + static_cast<int>(std::min<size_t>(request_bytes / kRequestBytesPerUnit, 1 << 20));
+}
+
+bool SubmitToPool(WorkerPool& pool, std::function<void()> run, std::function<void(absl::Status)> finish, int cost) {
+  const bool queued = pool.TrySubmit(std::move(run), [finish] { finish(ShuttingDownError()); }, cost);
   if (!queued) finish(BusyError(pool));
   return queued;
 }
 
 grpc::ServerUnaryReactor* AnswerUnary(const CallSetup& setup, const char* method,
                                       grpc::CallbackServerContext* context, RunOn where, const RequestCheck& check,
-                                      UnaryWork work) {
+                                      UnaryWork work, int cost) {
   auto log = std::make_shared<CallLog>(method, context);
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   auto finish = [reactor, log](const absl::Status& status) {
@@ -102,7 +107,7 @@ grpc::ServerUnaryReactor* AnswerUnary(const CallSetup& setup, const char* method
   if (where == RunOn::kCallThread) {
     run();
   } else {
-    SubmitToPool(*setup.pool, std::move(run), finish);
+    SubmitToPool(*setup.pool, std::move(run), finish, cost);
   }
   return reactor;
 }

@@ -58,17 +58,25 @@ using RequestCheck = std::function<absl::Status()>;
 // The call's work; its status is the call's. Exceptions become Internal.
 using UnaryWork = std::function<absl::Status(const CancelCheck& cancel)>;
 
-// Answers a unary call: auth, `check`, then `work` where `where` says, and the log line.
+// Answers a unary call: auth, `check`, then `work` where `where` says (on the pool weighing `cost` units of its
+// queue, RequestCost), and the log line.
 grpc::ServerUnaryReactor* AnswerUnary(const CallSetup& setup, const char* method,
                                       grpc::CallbackServerContext* context, RunOn where, const RequestCheck& check,
-                                      UnaryWork work);
+                                      UnaryWork work, int cost = 1);
+
+// What a request weighs in the pool's queue: 1 unit, plus 1 per kRequestBytesPerUnit of its encoded size. The
+// size stands for the meshes it carries (a Draco mesh is ~8 bytes a vertex, so a unit is ~30k vertices), which is
+// what the eigensolve and the matching cost grows with; it is known before anything is decoded.
+inline constexpr size_t kRequestBytesPerUnit = size_t{256} << 10;
+int RequestCost(size_t request_bytes);
 
 // The auth check and then `check` (an empty one passes): the admission of a call that is not unary.
 absl::Status Admit(const CallSetup& setup, grpc::CallbackServerContext* context, const RequestCheck& check);
 
 // Runs `run` on the pool; `abandoned` (shutdown) or, when the queue is full, `refused` get the status to finish
 // with. Returns whether it was queued.
-bool SubmitToPool(WorkerPool& pool, std::function<void()> run, std::function<void(absl::Status)> finish);
+bool SubmitToPool(WorkerPool& pool, std::function<void()> run, std::function<void(absl::Status)> finish,
+                  int cost = 1);
 
 // `work` with exceptions turned into Internal, so that no handler takes the server down.
 absl::Status RunGuarded(const std::function<absl::Status()>& work);

@@ -87,7 +87,8 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::Encode(grpc::CallbackServerContext*
         TimingsToProto(result.seconds, decode_input, 0, response->mutable_timings());
         response->set_vertices(result.vertices);
         return absl::OkStatus();
-      });
+      },
+      RequestCost(request->ByteSizeLong()));
 }
 
 grpc::ServerUnaryReactor* MeshaeServiceImpl::Decode(grpc::CallbackServerContext* context,
@@ -286,7 +287,8 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::Match(grpc::CallbackServerContext* 
         response->set_method(result.method);
         TimingsToProto(result.seconds, decode_input, 0, response->mutable_timings());
         return absl::OkStatus();
-      });
+      },
+      RequestCost(request->ByteSizeLong()));
 }
 
 }  // namespace meshae::server

@@ -1,7 +1,7 @@
 // meshae-server: serves the models of a model store over gRPC (docs/design.md section 9).
 //   meshae-server --listen HOST:PORT --model-store DIR [--data-root DIR] [--workers N] [--torch-threads N] ...
 // Prints "meshae-server listening on HOST:PORT" on stdout once it serves (port 0 picks a free one). SIGTERM or
-// SIGINT: health NOT_SERVING, training jobs cancelled, in-flight calls drained for --shutdown-grace-seconds,
+// SIGINT: health NOT_SERVING (server/health_reporter.h), training jobs cancelled, in-flight calls drained for --shutdown-grace-seconds,
 // exit 0.
 #include <signal.h>
 #include <unistd.h>
@@ -10,9 +10,11 @@
 #include <cstring>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -44,6 +46,7 @@
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
 #include "server/auth.h"
+#include "server/health_reporter.h"
 #include "server/meshae_service.h"
 #include "server/server_config.h"
 #include "server/upload_area.h"
@@ -54,6 +57,7 @@ namespace {
 using meshae::server::ServerConfig;
 
 int g_signal_pipe = -1;
+std::atomic<bool> g_stopped{false};  // Run has finished its orderly shutdown: the watchdog has nothing to do
 
 extern "C" void OnSignal(int signal_number) {
   const int saved = errno;
@@ -128,14 +132,6 @@ meshae::MeshIngestPolicy IngestPolicy(const ServerConfig& config) {
   return policy;
 }
 
-// The health service's answer for the whole server and for meshae.v1.Meshae.
-void SetHealth(grpc::Server& server, bool serving) {
-  grpc::HealthCheckServiceInterface* health = server.GetHealthCheckService();
-  if (health == nullptr) return;
-  health->SetServingStatus("", serving);
-  health->SetServingStatus("meshae.v1.Meshae", serving);
-}
-
 // Loads the store's versions (refusing to start on a store it cannot read) and logs what it serves and refuses.
 absl::Status LoadStore(meshae::ModelStore& store, const ServerConfig& config) {
   if (absl::Status s = store.Rescan(); !s.ok()) {
@@ -154,12 +150,13 @@ absl::Status LoadStore(meshae::ModelStore& store, const ServerConfig& config) {
 // What runs while the server serves: the store's rescans, and the shutdown on a signal (health NOT_SERVING,
 // training jobs cancelled, in-flight calls drained for the grace period).
 struct ServingLoop {
-  ServingLoop(const ServerConfig& c, meshae::ModelStore& s, meshae::TrainingJobs& j, meshae::server::WorkerPool& p,
-              meshae::server::WorkerPool& tp, grpc::Server& g, int fd)
-      : config(c), store(s), jobs(j), pool(p), training_pool(tp), server(g), signal_fd(fd) {}
+  ServingLoop(const ServerConfig& c, meshae::ModelStore& s, meshae::server::HealthReporter& h, meshae::TrainingJobs& j,
+              meshae::server::WorkerPool& p, meshae::server::WorkerPool& tp, grpc::Server& g, int fd)
+      : config(c), store(s), health(h), jobs(j), pool(p), training_pool(tp), server(g), signal_fd(fd) {}
 
   const ServerConfig& config;
   meshae::ModelStore& store;
+  meshae::server::HealthReporter& health;
   meshae::TrainingJobs& jobs;
   meshae::server::WorkerPool& pool;
   meshae::server::WorkerPool& training_pool;
@@ -178,6 +175,7 @@ struct ServingLoop {
       lock.unlock();
       if (absl::Status s = store.Rescan(); !s.ok()) spdlog::warn("rescan: {}", s.ToString());
       lock.lock();
+      if (!stopping) health.Update(store, /*taking_calls=*/true);
     }
   }
 
@@ -185,12 +183,26 @@ struct ServingLoop {
     unsigned char signal_number = 0;
     while (read(signal_fd, &signal_number, 1) < 0 && errno == EINTR) {
     }
-    spdlog::info("signal {}: shutting down (grace {} s)", static_cast<int>(signal_number),
-                 config.shutdown_grace_seconds);
-    SetHealth(server, false);
+    const double limit = config.shutdown_limit_seconds >= 0
+                             ? std::max(config.shutdown_limit_seconds, config.shutdown_grace_seconds)
+                             : config.shutdown_grace_seconds + 15;
+    spdlog::info("signal {}: shutting down (grace {} s, limit {} s)", static_cast<int>(signal_number),
+                 config.shutdown_grace_seconds, limit);
+    // The bound: a detached watchdog that ends the process if the orderly shutdown below has not by then. Nothing
+    // is lost by it: versions are published by one rename, and a training job left running is recorded as such
+    // and reported INTERRUPTED (resumable) by the next start.
+    std::thread([this, limit] {
+      std::this_thread::sleep_for(std::chrono::duration<double>(limit));
+      if (g_stopped.load()) return;
+      spdlog::error("shutdown did not finish within {} s ({} calls running, {} queued); exiting without waiting",
+                    limit, pool.running() + training_pool.running(), pool.queued() + training_pool.queued());
+      spdlog::default_logger()->flush();
+      std::_Exit(3);
+    }).detach();
     {
       std::lock_guard<std::mutex> lock(stop_mutex);
       stopping = true;
+      health.Update(store, /*taking_calls=*/false);
     }
     stop_cv.notify_all();
     jobs.Shutdown();
@@ -250,14 +262,20 @@ int Run(const ServerConfig& config) {
   }
   absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials = MakeCredentials(config);
   if (!credentials.ok()) return Fail("TLS", credentials.status());
-  absl::StatusOr<std::unique_ptr<meshae::ModelStore>> store = meshae::ModelStore::Open(config.model_store);
+  absl::StatusOr<meshae::CodecLoadOptions> codec_load = ConfigureInference(config);
+  if (!codec_load.ok()) return Fail("inference", codec_load.status());
+  meshae::ModelStoreOptions store_options;
+  // A version is listed only once its codec has loaded, exactly as it will be served.
+  store_options.check_loaded = [load = *codec_load](const meshae::StoredModel& model) {
+    return meshae::CheckStoredModelLoads(model, load);
+  };
+  absl::StatusOr<std::unique_ptr<meshae::ModelStore>> store =
+      meshae::ModelStore::Open(config.model_store, store_options);
   if (!store.ok()) return Fail("--model-store", store.status());
   // This process's own upload area: other replicas on the same store keep theirs.
   absl::StatusOr<std::unique_ptr<ms::UploadArea>> uploads =
       ms::UploadArea::Open((std::filesystem::path(config.model_store) / ".uploads").string());
   if (!uploads.ok()) return Fail("--model-store uploads", uploads.status());
-  absl::StatusOr<meshae::CodecLoadOptions> codec_load = ConfigureInference(config);
-  if (!codec_load.ok()) return Fail("inference", codec_load.status());
 
   meshae::OperatorCacheOptions cache_options;
   cache_options.max_memory_bytes = static_cast<size_t>(config.cache_bytes);
@@ -266,7 +284,14 @@ int Run(const ServerConfig& config) {
   latent_options.matmul_precision = codec_load->matmul_precision;
   latent_options.ingest = IngestPolicy(config);
   meshae::LatentService latent(store->get(), &cache, latent_options);
-  meshae::TrainingJobs jobs(store->get(), &cache);
+  meshae::TrainingJobsOptions jobs_options;
+  // Shared by the replicas on the store: an operation outlives its server and is resumable after a restart.
+  jobs_options.records_dir = (std::filesystem::path(config.model_store) / ".operations").string();
+  meshae::TrainingJobs jobs(store->get(), &cache, jobs_options);
+  for (const meshae::OperationRecord& op : jobs.recovered()) {
+    spdlog::warn("operation {} (model {}) is interrupted: {}", op.status.id, op.status.model_name,
+                 std::string(op.status.error.message()));
+  }
   const int workers = std::max(1, config.workers);
   ms::WorkerPool pool(workers, config.queue < 0 ? 2 * workers : config.queue);
   // Train's own work (dataset lookup, upload writing) on one thread, queued like the jobs it starts.
@@ -283,12 +308,13 @@ int Run(const ServerConfig& config) {
   int port = 0;
   std::unique_ptr<grpc::Server> server = StartServer(config, service.get(), *credentials, &port);
   if (!server || port == 0) return Fail("--listen", absl::UnavailableError("cannot listen on " + config.listen));
-  SetHealth(*server, false);
+  ms::HealthReporter health(server->GetHealthCheckService());
+  health.Update(**store, /*taking_calls=*/false);
   if (absl::Status s = LoadStore(**store, config); !s.ok()) {
     server->Shutdown();
     return Fail("--model-store", s);
   }
-  SetHealth(*server, true);
+  health.Update(**store, /*taking_calls=*/true);
   const std::string host = config.listen.substr(0, config.listen.rfind(':'));
   std::printf("meshae-server listening on %s:%d\n", host.c_str(), port);
   std::fflush(stdout);
@@ -296,12 +322,13 @@ int Run(const ServerConfig& config) {
                config.data_root.empty() ? "(none)" : config.data_root, token.empty() ? "" : ", token auth",
                config.tls_cert.empty() ? "" : ", TLS");
 
-  ServingLoop loop(config, **store, jobs, pool, training_pool, *server, signal_fd);
+  ServingLoop loop(config, **store, health, jobs, pool, training_pool, *server, signal_fd);
   std::thread rescanner([&] { loop.Rescan(); });
   std::thread signal_thread([&] { loop.StopOnSignal(); });
   server->Wait();
   signal_thread.join();
   rescanner.join();
+  g_stopped.store(true);
   server.reset();
   service.reset();
   spdlog::info("stopped");
@@ -336,7 +363,12 @@ int main(int argc, char** argv) {
   app.add_option("--cache-bytes", config.cache_bytes, "operator cache memory")->check(CLI::NonNegativeNumber);
   app.add_option("--rescan-seconds", config.rescan_seconds, "model store rescan period")
       ->check(CLI::PositiveNumber);
-  app.add_option("--shutdown-grace-seconds", config.shutdown_grace_seconds, "drain time on SIGTERM")
+  app.add_option("--shutdown-grace-seconds", config.shutdown_grace_seconds,
+                 "drain time on SIGTERM; calls still running after it are cancelled")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--shutdown-limit-seconds", config.shutdown_limit_seconds,
+                 "bound on the whole shutdown, after which the process exits (status 3) whatever still runs "
+                 "(default: the grace + 15 s)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--max-watchers", config.max_watchers, "concurrent WatchOperation streams")
       ->check(CLI::Range(1, 4096));

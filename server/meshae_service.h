@@ -84,6 +84,8 @@ class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {
   // translated `training`.
   absl::Status StartTraining(const meshae::v1::TrainRequest& request, TrainingRequest training,
                              meshae::v1::Operation* response) const;
+  // A Train with resume_operation: the interrupted operation's recorded request, its data found again, resumed.
+  absl::Status ResumeTraining(const meshae::v1::TrainRequest& request, meshae::v1::Operation* response) const;
 
   LatentService* latent_;
   TrainingJobs* jobs_;

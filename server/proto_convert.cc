@@ -117,6 +117,7 @@ pb::Operation::State OperationStateToProto(OperationState state) {
     case OperationState::kSucceeded: return pb::Operation::SUCCEEDED;
     case OperationState::kFailed: return pb::Operation::FAILED;
     case OperationState::kCancelled: return pb::Operation::CANCELLED;
+    case OperationState::kInterrupted: return pb::Operation::INTERRUPTED;
   }
   return pb::Operation::STATE_UNSPECIFIED;
 }
@@ -225,6 +226,25 @@ absl::StatusOr<TrainingRequest> TrainingRequestFromProto(const pb::TrainRequest&
   return r;
 }
 
+absl::Status CheckResumeRequest(const pb::TrainRequest& request) {
+  MESHAE_RETURN_IF_ERROR(Annotate(OperationRecords::CheckId(request.resume_operation()), "resume_operation"));
+  if (!request.name().empty()) MESHAE_RETURN_IF_ERROR(CheckModelName(request.name()));
+  const std::string set = request.data_case() != pb::TrainRequest::DATA_NOT_SET ? "data"
+                          : !request.kind().empty()                           ? "kind"
+                          : !request.maps().empty()                           ? "maps"
+                          : request.k1() != 0                                 ? "k1"
+                          : request.k2() != 0                                 ? "k2"
+                          : !request.split().empty()                          ? "split"
+                          : !request.detail().empty()                         ? "detail"
+                          : request.has_autoencoder()                         ? "autoencoder"
+                                                                              : "";
+  if (!set.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat("resume_operation: leave ", set,
+                                                   " unset; the interrupted operation's own request is resumed"));
+  }
+  return absl::OkStatus();
+}
+
 void OperationToProto(const OperationStatus& status, pb::Operation* out) {
   out->set_id(status.id);
   out->set_state(OperationStateToProto(status.state));
@@ -235,7 +255,8 @@ void OperationToProto(const OperationStatus& status, pb::Operation* out) {
   out->set_loss(status.loss);
   out->set_eta_seconds(status.eta_seconds < 0 || !std::isfinite(status.eta_seconds) ? -1.0 : status.eta_seconds);
   out->set_elapsed_seconds(status.elapsed_seconds);
-  if (status.state == OperationState::kFailed || status.state == OperationState::kCancelled) {
+  if (status.state == OperationState::kFailed || status.state == OperationState::kCancelled ||
+      status.state == OperationState::kInterrupted) {
     // A cancelled job may carry an OK error; report CANCELLED then.
     const absl::StatusCode code = status.error.ok() && status.state == OperationState::kCancelled
                                       ? absl::StatusCode::kCancelled
@@ -251,6 +272,7 @@ void OperationToProto(const OperationStatus& status, pb::Operation* out) {
   out->set_created_utc(status.created_utc);
   out->set_epoch(status.epoch);
   out->set_epochs(status.epochs);
+  out->set_resumptions(status.resumptions);
 }
 
 void ModelInfoToProto(const StoredModel& model, const std::vector<int64_t>& versions, std::string_view arithmetic,

@@ -61,6 +61,10 @@ void TimingsToProto(const StageSeconds& seconds, double decode_input, double enc
 // the caller's (they depend on where the data is).
 absl::StatusOr<TrainingRequest> TrainingRequestFromProto(const meshae::v1::TrainRequest& request);
 
+// A Train with resume_operation set: the id has an operation id's shape, and nothing else is asked for but
+// (optionally) the model name: the operation's recorded request is what runs. InvalidArgument naming the field set.
+absl::Status CheckResumeRequest(const meshae::v1::TrainRequest& request);
+
 meshae::v1::Operation::State OperationStateToProto(OperationState state);
 void OperationToProto(const OperationStatus& status, meshae::v1::Operation* out);
 

@@ -23,6 +23,10 @@ struct ServerConfig {
   int64_t cache_bytes = int64_t{1} << 30;
   double rescan_seconds = 5;
   double shutdown_grace_seconds = 10;
+  // The bound on the whole shutdown: what still runs then is abandoned and the process exits (status 3); < 0:
+  // the grace plus 15 s. Calls still running at the end of the grace are cancelled, and their work stops at its
+  // next cancellation point, so this is only reached by work that has none (a factorisation, a disk write).
+  double shutdown_limit_seconds = -1;
   std::string log_level = "info";
   int max_watchers = 64;
   int torch_threads = 0;              // LibTorch + BLAS threads; 0: max(1, hardware concurrency / workers)

@@ -13,11 +13,56 @@ namespace meshae::server {
 
 namespace pb = meshae::v1;
 
+namespace {
+
+// What the operation's record keeps of the request, to make it again on resumption: everything but the uploaded
+// meshes, which the job keeps on disk itself.
+std::string RecordedRequest(const pb::TrainRequest& request) {
+  pb::TrainRequest kept = request;
+  if (kept.has_uploaded()) kept.mutable_uploaded()->Clear();
+  return kept.SerializeAsString();
+}
+
+}  // namespace
+
+absl::Status MeshaeServiceImpl::ResumeTraining(const pb::TrainRequest& request, pb::Operation* response) const {
+  MESHAE_ASSIGN_OR_RETURN(const OperationRecord record, jobs_->Resumable(request.resume_operation()));
+  pb::TrainRequest recorded;
+  if (!recorded.ParseFromString(record.front_end_request)) {
+    return absl::DataLossError(absl::StrCat("operation ", record.status.id, ": its recorded request is damaged"));
+  }
+  // The recorded request passes the same translation and checks as a new one (this build may check more).
+  MESHAE_ASSIGN_OR_RETURN(TrainingRequest training, TrainingRequestFromProto(recorded));
+  MESHAE_RETURN_IF_ERROR(CheckTrainingRequest(training));
+  TrainJobRequest job;
+  job.model_name = request.name();
+  job.resume_operation = record.status.id;
+  job.front_end_request = record.front_end_request;
+  job.training = std::move(training);
+  job.dataset_description = record.dataset_description;
+  if (record.owns_dataset) {
+    job.dataset_dir = record.dataset_dir;
+    job.remove_dataset_dir_when_done = true;
+    job.training.dataset_label = "uploaded";
+    job.training.split = "uploaded";
+  } else {
+    // Looked up again by name: the data root may have moved with the restart.
+    MESHAE_ASSIGN_OR_RETURN(job.dataset_dir, ResolveServerDataset(options_.data_root, recorded.server_dataset()));
+    job.training.dataset_label = recorded.server_dataset();
+    job.training.split = recorded.split();
+  }
+  MESHAE_ASSIGN_OR_RETURN(const OperationStatus started, jobs_->Start(std::move(job)));
+  OperationToProto(started, response);
+  return absl::OkStatus();
+}
+
 absl::Status MeshaeServiceImpl::StartTraining(const pb::TrainRequest& request, TrainingRequest training,
                                               pb::Operation* response) const {
+  if (!request.resume_operation().empty()) return ResumeTraining(request, response);
   TrainJobRequest job;
   job.model_name = request.name();
   job.training = std::move(training);
+  job.front_end_request = RecordedRequest(request);
   if (request.data_case() == pb::TrainRequest::kServerDataset) {
     MESHAE_ASSIGN_OR_RETURN(job.dataset_dir, ResolveServerDataset(options_.data_root, request.server_dataset()));
     job.training.dataset_label = request.server_dataset();
@@ -46,6 +91,7 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::Train(grpc::CallbackServerContext* 
   // directory, and uploaded data is decoded and written: both on Train's own pool, which Encodes cannot fill.
   auto training = std::make_shared<TrainingRequest>();
   auto check = [request, training]() -> absl::Status {
+    if (!request->resume_operation().empty()) return CheckResumeRequest(*request);
     MESHAE_RETURN_IF_ERROR(CheckModelName(request->name()));
     if (request->data_case() == pb::TrainRequest::DATA_NOT_SET) {
       return absl::InvalidArgumentError("no training data: set server_dataset or uploaded");

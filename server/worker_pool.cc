@@ -13,11 +13,14 @@ WorkerPool::WorkerPool(int threads, int max_queued) : max_queued_(std::max(0, ma
 
 WorkerPool::~WorkerPool() { Shutdown(std::chrono::steady_clock::now()); }
 
-bool WorkerPool::TrySubmit(std::function<void()> run, std::function<void()> abandon) {
+bool WorkerPool::TrySubmit(std::function<void()> run, std::function<void()> abandon, int cost) {
+  cost = std::max(1, cost);
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (!accepting_ || static_cast<int>(queue_.size()) >= max_queued_) return false;
-    queue_.push_back(Task{std::move(run), std::move(abandon)});
+    if (!accepting_ || max_queued_ == 0) return false;
+    if (!queue_.empty() && queued_cost_ + cost > max_queued_) return false;
+    queue_.push_back(Task{std::move(run), std::move(abandon), cost});
+    queued_cost_ += cost;
   }
   work_ready_.notify_one();
   return true;
@@ -26,6 +29,16 @@ bool WorkerPool::TrySubmit(std::function<void()> run, std::function<void()> aban
 int WorkerPool::queued() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return static_cast<int>(queue_.size());
+}
+
+int WorkerPool::queued_cost() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return queued_cost_;
+}
+
+int WorkerPool::running() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return running_;
 }
 
 void WorkerPool::WorkerLoop() {
@@ -37,9 +50,13 @@ void WorkerPool::WorkerLoop() {
       if (queue_.empty()) return;  // stop_ and nothing left
       task = std::move(queue_.front());
       queue_.pop_front();
+      queued_cost_ -= task.cost;
+      ++running_;
       if (queue_.empty()) queue_drained_.notify_all();
     }
     if (task.run) task.run();
+    std::lock_guard<std::mutex> lock(mutex_);
+    --running_;
   }
 }
 
@@ -51,6 +68,7 @@ void WorkerPool::Shutdown(std::chrono::steady_clock::time_point drain_deadline) 
     accepting_ = false;
     queue_drained_.wait_until(lock, drain_deadline, [this] { return queue_.empty(); });
     dropped.swap(queue_);
+    queued_cost_ = 0;
     stop_ = true;
     joined_ = true;
   }

@@ -6,6 +6,8 @@
 //              [--weight-average D] [--k-eig N]
 //              (0 or absent: the server's defaults, docs/design.md section 7)
 //              [--retry-seconds 120]
+//        meshae train --resume OPERATION_ID [--wait]: continue an INTERRUPTED operation (same id) from its last
+//              epoch checkpoint, with the settings and data it was started with
 // A Train the server refuses as busy (its queue full) or that cannot connect is sent again with backoff for up to
 // --retry-seconds (0: not retried), with a line per wait on stderr; any other answer, and any answer that may come
 // after the server accepted the job, ends the command (Client::Train with RetryOptions, client/retry_policy.h).
@@ -35,6 +37,9 @@ struct TrainArgs {
 };
 
 int RunTrain(const GlobalOptions& global, TrainArgs args) {
+  if (args.request.name.empty() && args.request.resume_operation.empty()) {
+    return Fail("train", absl::InvalidArgumentError("--name is required (or --resume OPERATION_ID)"));
+  }
   absl::StatusOr<std::unique_ptr<Client>> client = MakeClient(global);
   if (!client.ok()) return Fail("train", client.status());
   args.request.deadline = std::chrono::milliseconds(static_cast<int64_t>(args.upload_deadline_seconds * 1000));
@@ -52,7 +57,7 @@ int RunTrain(const GlobalOptions& global, TrainArgs args) {
   std::fflush(stdout);
   if (!args.wait) return 0;
 
-  ProgressBar bar("train " + args.request.name);
+  ProgressBar bar("train " + (args.request.name.empty() ? op->model_name : args.request.name));
   absl::StatusOr<OperationData> last = (*client)->WatchOperation(op->id, [&bar](const OperationData& o) {
     // loss: the server sends -1 (or 0) when the stage has none.
     std::string suffix = absl::StrCat(o.state == "RUNNING" ? "" : o.state + " ", o.stage);
@@ -82,12 +87,17 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
   CLI::App* cmd = app.add_subcommand("train", "start a training job (prints the operation id)");
   auto args = std::make_shared<TrainArgs>();
   TrainRequestData& r = args->request;
-  cmd->add_option("--name", r.name, "model name (a new version of it is published)")->required();
+  cmd->add_option("--name", r.name, "model name (a new version of it is published); required unless --resume");
   auto* local = cmd->add_option("--dataset", r.local_dataset_dir, "local dataset directory to upload")
                     ->check(CLI::ExistingDirectory);
   auto* remote = cmd->add_option("--server-dataset", r.server_dataset, "dataset NAME under the server's data root");
   local->excludes(remote);
   remote->excludes(local);
+  auto* resume = cmd->add_option("--resume", r.resume_operation,
+                                 "continue an INTERRUPTED operation (its server stopped) from its last checkpoint: "
+                                 "its own settings and data are used");
+  resume->excludes(local);
+  resume->excludes(remote);
   cmd->add_option("--maps", r.maps, "ground-truth or axiomatic maps")->check(CLI::IsMember({"gt", "axiomatic"}));
   cmd->add_option("--k1", r.k1, "spectral basis size (0: the dataset's default, 48; GALLOP 33)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--k2", r.k2, "latent basis size (0: the dataset's default, 45; GALLOP 26)")->check(CLI::NonNegativeNumber);

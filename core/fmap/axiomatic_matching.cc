@@ -233,6 +233,7 @@ absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const MatchSide& source_side, cons
   samples.target = target_side.samples;
   double best_score = std::numeric_limits<double>::infinity();
   for (double w : weights) {
+    MESHAE_RETURN_IF_ERROR(CheckCancel(options.cancel));
     MESHAE_ASSIGN_OR_RETURN(Eigen::MatrixXd C, FitAtWeight(problem, source_ops, target_ops, w, options));
     if (weights.size() == 1) {  // nothing to choose between
       match.C_initial_source_to_target = std::move(C);
@@ -252,6 +253,7 @@ absl::StatusOr<AxiomaticMatch> MatchAxiomatic(const MatchSide& source_side, cons
 
   ZoomOutOptions zoomout = options.zoomout;
   zoomout.k_start = options.k_descriptor_fit;
+  zoomout.cancel = options.cancel;
   MESHAE_ASSIGN_OR_RETURN(ZoomOutResult refined,
                           ZoomOut(match.C_initial_source_to_target, source_ops.evecs, target_ops.evecs,
                                   target_ops.mass, zoomout, samples));

@@ -36,6 +36,8 @@ struct AxiomaticMatchOptions {
   // small weight lets a strong descriptor mismatch win, a large one outweighs the descriptors), so the
   // choice among a few costs one extra fit each instead of extra ZoomOut runs (docs/benchmarks.md, "Matching").
   std::vector<double> extra_orientation_weights;
+  // Consulted between the fits and by every ZoomOut iteration (zoomout.cancel is replaced by this one).
+  CancelCheck cancel;
 };
 
 // How well a point map agrees with the two shapes' descriptors and orientations, measured on the functional

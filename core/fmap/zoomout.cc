@@ -49,6 +49,7 @@ absl::StatusOr<Eigen::MatrixXd> IterateOnSamples(Eigen::MatrixXd C, const Eigen:
   const Eigen::Index num_targets = static_cast<Eigen::Index>(samples.target.size());
   int k = options.k_start;
   while (k < options.k_end) {
+    MESHAE_RETURN_IF_ERROR(CheckCancel(options.cancel));
     Stopwatch nn;
     MESHAE_ASSIGN_OR_RETURN(const std::vector<int> nearest,
                             PointMapFromFunctionalMap(C, phi_s, phi_t, options.nearest_neighbors));
@@ -110,6 +111,7 @@ absl::StatusOr<ZoomOutResult> ZoomOut(const Eigen::MatrixXd& C_source_to_target_
   }
   int k = sampled ? options.k_end : options.k_start;
   while (true) {
+    MESHAE_RETURN_IF_ERROR(CheckCancel(options.cancel));
     Stopwatch nn;
     MESHAE_ASSIGN_OR_RETURN(result.target_to_source,
                             PointMapFromFunctionalMap(C, source_basis, target_basis, options.nearest_neighbors));

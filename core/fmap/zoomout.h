@@ -20,6 +20,7 @@
 #include <Eigen/Core>
 
 #include "absl/status/statusor.h"
+#include "core/common/cancel_check.h"
 #include "core/fmap/nearest_neighbors.h"
 
 namespace meshae {
@@ -29,6 +30,7 @@ struct ZoomOutOptions {
   int k_end = 120;
   int step = 3;
   NearestNeighborOptions nearest_neighbors;
+  CancelCheck cancel;  // consulted before every iteration; its status ends the refinement
 };
 
 // Acceleration (Melzi et al. 2019, section on efficiency): run the iterations on vertex subsets only, e.g.

@@ -95,7 +95,8 @@ absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadAutoencoderKind(const Sto
   absl::StatusOr<std::shared_ptr<AutoencoderModel>> model = AutoencoderModel::Create(stored.basis, *config);
   if (!model.ok()) return Annotate(model.status(), stored.directory);
   const std::string path = absl::StrCat(stored.directory, "/", kAutoencoderWeightsFile);
-  absl::StatusOr<std::string> bytes = ReadFileToString(path, kMaxWeightsBytes);
+  // Checked against the manifest again at this read: the file may have changed since the version was verified.
+  absl::StatusOr<std::string> bytes = ReadListedModelFile(stored, kAutoencoderWeightsFile, kMaxWeightsBytes);
   if (!bytes.ok()) return Annotate(bytes.status(), path);
   if (absl::Status s = (*model)->LoadWeights(*bytes); !s.ok()) return Annotate(s, path);
   absl::StatusOr<nn::MatmulPrecision> precision = ServedMatmulPrecision(stored.manifest, options);

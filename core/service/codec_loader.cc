@@ -81,4 +81,11 @@ absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadLatentCodec(const StoredM
   return kind->load(stored, options);
 }
 
+absl::Status CheckStoredModelLoads(const StoredModel& stored, const CodecLoadOptions& options) {
+  MESHAE_ASSIGN_OR_RETURN(const ModelKind kind, StoredModelKind(stored.manifest));
+  const ModelKindInfo& info = KindInfo(kind);
+  if (!info.serves_codes || info.load == nullptr) return absl::OkStatus();
+  return info.load(stored, options).status();
+}
+
 }  // namespace meshae

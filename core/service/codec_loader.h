@@ -48,4 +48,9 @@ absl::StatusOr<std::string> ServedArithmetic(const ModelManifest& manifest, cons
 absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadLatentCodec(const StoredModel& stored,
                                                                    const CodecLoadOptions& options = {});
 
+// The complete load a server runs on a stored version before it may be listed (ModelStoreOptions::check_loaded):
+// the kind is known and, for a kind that serves codes, its codec loads under `options` (config parsed, network
+// built, weights read against their checksum). The codec is dropped; LatentService loads its own on first use.
+absl::Status CheckStoredModelLoads(const StoredModel& stored, const CodecLoadOptions& options = {});
+
 }  // namespace meshae

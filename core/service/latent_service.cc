@@ -18,8 +18,6 @@
 namespace meshae {
 namespace {
 
-absl::Status Check(const CancelCheck& cancel) { return cancel ? cancel() : absl::OkStatus(); }
-
 absl::StatusOr<int> TemplateByCategory(const SavedBasis& basis, const std::string& category) {
   if (category.empty()) return 0;
   return basis.TemplateIndex(category);
@@ -87,8 +85,9 @@ MeshOperatorOptions LatentService::OperatorOptionsFor(const SavedBasis* basis, i
 }
 
 absl::StatusOr<LatentService::PreparedMesh> LatentService::Prepare(const IngestedMesh& ingested,
-                                                                   const MeshOperatorOptions& op_options,
-                                                                   const char* which) const {
+                                                                   MeshOperatorOptions op_options, const char* which,
+                                                                   const CancelCheck& cancel) const {
+  op_options.eigensolver.cancel = cancel;
   const TriMesh& mesh = ingested.mesh();
   if (mesh.num_vertices() <= op_options.k_eig) {
     return absl::InvalidArgumentError(absl::StrCat(which, ": ", mesh.num_vertices(),
@@ -118,7 +117,7 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
                                                    const IngestedMesh& mesh, const std::string& template_category,
                                                    const CancelCheck& cancel) const {
   Stopwatch total, stage;
-  MESHAE_RETURN_IF_ERROR(Check(cancel));
+  MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
   MESHAE_ASSIGN_OR_RETURN(const ServedModel served, Resolve(model, version));
   const SavedBasis& basis = *served.stored->basis;
   std::vector<int> candidates;
@@ -129,7 +128,7 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
     candidates.push_back(t);
   }
   MESHAE_ASSIGN_OR_RETURN(const PreparedMesh prepared,
-                          Prepare(mesh, OperatorOptionsFor(&basis, served.codec->encoder_k_eig()), "input mesh"));
+                          Prepare(mesh, OperatorOptionsFor(&basis, served.codec->encoder_k_eig()), "input mesh", cancel));
   EncodeResult result;
   result.seconds.operators = stage.Lap();
   result.seconds.operators_cached = prepared.cached;
@@ -138,11 +137,13 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
 
   double best_score = std::numeric_limits<double>::infinity();
   std::vector<int> best_map;
+  AxiomaticMatchOptions match_options = options_.match;
+  match_options.cancel = cancel;
   for (int t : candidates) {
-    MESHAE_RETURN_IF_ERROR(Check(cancel));
+    MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
     const BasisTemplate& tmpl = basis.templates[t];
     absl::StatusOr<AxiomaticMatch> match =
-        MatchAxiomatic((*served.template_sides)[t], tmpl.operators, prepared.mesh, *prepared.ops, options_.match);
+        MatchAxiomatic((*served.template_sides)[t], tmpl.operators, prepared.mesh, *prepared.ops, match_options);
     if (!match.ok()) return Annotate(match.status(), absl::StrCat("matching to template '", tmpl.category, "'"));
     const double score = match->quality.selection_score();
     if (score < best_score || best_map.empty()) {
@@ -154,7 +155,7 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
     }
   }
   result.seconds.match = stage.Lap();
-  MESHAE_RETURN_IF_ERROR(Check(cancel));
+  MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
   MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd Ytilde_s,
                           ShapeLatentBasis(served.codec->basis(), result.template_index, *prepared.ops, best_map));
   MESHAE_ASSIGN_OR_RETURN(result.code.values, served.codec->Encode(*prepared.ops, Ytilde_s, prepared.mesh.V));
@@ -169,7 +170,7 @@ absl::StatusOr<DecodeResult> LatentService::Decode(const LatentCode& code, const
                                                    const std::optional<SimilarityTransform>& denormalize,
                                                    const CancelCheck& cancel) const {
   Stopwatch total;
-  MESHAE_RETURN_IF_ERROR(Check(cancel));
+  MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
   MESHAE_ASSIGN_OR_RETURN(const ServedModel served, ResolveCode(code));
   const SavedBasis& basis = *served.stored->basis;
   if (denormalize && (!(denormalize->scale > 0) || !std::isfinite(denormalize->scale) ||
@@ -250,19 +251,21 @@ absl::StatusOr<MatchResult> LatentService::Match(const IngestedMesh& source, con
                                                  const std::string& model, int64_t version,
                                                  const CancelCheck& cancel) const {
   Stopwatch total, stage;
-  MESHAE_RETURN_IF_ERROR(Check(cancel));
+  MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
   // A named model must exist; its learned features would be used here once models have them (the linear codec
   // has none, so the match is axiomatic either way).
   if (!model.empty()) MESHAE_RETURN_IF_ERROR(Resolve(model, version).status());
   const MeshOperatorOptions op_options = OperatorOptionsFor(nullptr);
-  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh s, Prepare(source, op_options, "source mesh"));
-  MESHAE_RETURN_IF_ERROR(Check(cancel));
-  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh t, Prepare(target, op_options, "target mesh"));
+  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh s, Prepare(source, op_options, "source mesh", cancel));
+  MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
+  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh t, Prepare(target, op_options, "target mesh", cancel));
   MatchResult result;
   result.seconds.operators = stage.Lap();
   result.seconds.operators_cached = s.cached && t.cached;
-  MESHAE_RETURN_IF_ERROR(Check(cancel));
-  MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch match, MatchAxiomatic(s.mesh, *s.ops, t.mesh, *t.ops, options_.match));
+  MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
+  AxiomaticMatchOptions match_options = options_.match;
+  match_options.cancel = cancel;
+  MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch match, MatchAxiomatic(s.mesh, *s.ops, t.mesh, *t.ops, match_options));
   result.target_to_source = std::move(match.target_to_source);
   result.C_source_to_target = std::move(match.C_source_to_target);
   result.quality = match.quality;

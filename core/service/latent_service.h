@@ -27,6 +27,7 @@
 #include "core/fmap/axiomatic_matching.h"
 #include "core/mesh/mesh_ingest.h"
 #include "core/mesh/normalization.h"
+#include "core/common/cancel_check.h"
 #include "core/mesh/tri_mesh.h"
 #include "core/model/latent_codec.h"
 #include "core/nn/matmul_precision.h"
@@ -35,8 +36,6 @@
 
 namespace meshae {
 
-// OK to go on; otherwise the status to stop with (e.g. DeadlineExceeded, Cancelled).
-using CancelCheck = std::function<absl::Status()>;
 
 struct LatentCode {
   std::string model;
@@ -148,8 +147,9 @@ class LatentService {
     std::shared_ptr<const MeshOperators> ops;
     bool cached = false;
   };
-  absl::StatusOr<PreparedMesh> Prepare(const IngestedMesh& mesh, const MeshOperatorOptions& op_options,
-                                       const char* which) const;
+  // Normalises the mesh and gets its operators (cached); `cancel` reaches into the eigensolve.
+  absl::StatusOr<PreparedMesh> Prepare(const IngestedMesh& mesh, MeshOperatorOptions op_options, const char* which,
+                                       const CancelCheck& cancel) const;
   // `encoder_k_eig` > 0: the model's encoder is learned and runs DiffusionNet on the input (that many
   // eigenpairs, and gradient operators).
   MeshOperatorOptions OperatorOptionsFor(const SavedBasis* basis, int encoder_k_eig = 0) const;

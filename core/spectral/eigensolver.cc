@@ -16,6 +16,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/common/status_macros.h"
 #include "core/common/timer.h"
 #include "core/spectral/eigensolver_block.h"
 #include "core/spectral/eigensolver_internal.h"
@@ -94,6 +95,7 @@ absl::StatusOr<EigenBasis> SolveBlock(const LaplacianAndMass& lm, const Eigensol
 
   const Eigen::VectorXd sqrt_mass = lm.M.cwiseSqrt();
   auto apply = [&](Eigen::Ref<Eigen::MatrixXd> X) {
+    CancelPoint(options.cancel);  // on the driving thread, before the solve's threads start
     X = sqrt_mass.asDiagonal() * X;
     ldlt.Solve(X, threads);
     X = sqrt_mass.asDiagonal() * X;
@@ -150,9 +152,23 @@ absl::StatusOr<EigenBasis> SolveBlock(const LaplacianAndMass& lm, const Eigensol
   return basis;
 }
 
+absl::StatusOr<EigenBasis> SolveWithFallbacks(const LaplacianAndMass& lm, const EigensolverOptions& options);
+
 }  // namespace
 
 absl::StatusOr<EigenBasis> SolveGeneralizedEigenproblem(const LaplacianAndMass& lm, const EigensolverOptions& options) {
+  // The cancellation points throw from inside the Lanczos iterations (whose operator callbacks return nothing);
+  // they end here, with every buffer released on the way.
+  try {
+    return SolveWithFallbacks(lm, options);
+  } catch (const CancelledWork& cancelled) {
+    return cancelled.status;
+  }
+}
+
+namespace {
+
+absl::StatusOr<EigenBasis> SolveWithFallbacks(const LaplacianAndMass& lm, const EigensolverOptions& options) {
   const Eigen::Index n = lm.M.size();
   const int k = options.k;
   if (k <= 0) return absl::InvalidArgumentError(absl::StrFormat("eigenpair count k must be positive, got %d", k));
@@ -187,6 +203,7 @@ absl::StatusOr<EigenBasis> SolveGeneralizedEigenproblem(const LaplacianAndMass& 
 
   std::string last_error;
   for (int attempt = 1; attempt <= 1 + options.max_retries; ++attempt) {
+    MESHAE_RETURN_IF_ERROR(CheckCancel(options.cancel));
     ncv = std::min<int>(ncv, static_cast<int>(n));
     Stopwatch watch;
     SparseMatrixD K = lm.L;
@@ -211,7 +228,7 @@ absl::StatusOr<EigenBasis> SolveGeneralizedEigenproblem(const LaplacianAndMass& 
       ncv = std::min<int>(static_cast<int>(n), ncv + k / 2);
       continue;
     }
-    ShiftInvertOperator op(*solver, sqrt_mass);
+    ShiftInvertOperator op(*solver, sqrt_mass, options.cancel);
     try {
       Spectra::SymEigsShiftSolver<ShiftInvertOperator> eigs(op, k, ncv, shift);
       eigs.init();
@@ -241,6 +258,8 @@ absl::StatusOr<EigenBasis> SolveGeneralizedEigenproblem(const LaplacianAndMass& 
       "eigensolve of a %d-vertex mesh for k = %d failed after %d attempts; last: %s%s", n, k, 1 + options.max_retries,
       last_error, slicing_error.empty() ? "" : absl::StrCat(" (the fast path failed first: ", slicing_error, ")")));
 }
+
+}  // namespace
 
 double OrthonormalityError(const Eigen::MatrixXd& phi, const Eigen::VectorXd& mass) {
   const Eigen::MatrixXd gram = phi.transpose() * mass.asDiagonal() * phi;

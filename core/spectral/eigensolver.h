@@ -32,6 +32,7 @@
 #include <Eigen/Core>
 
 #include "absl/status/statusor.h"
+#include "core/common/cancel_check.h"
 #include "core/spectral/laplacian.h"
 
 namespace meshae {
@@ -72,6 +73,10 @@ struct EigensolverOptions {
   int max_restarts = 1000;
   // Below this many vertices (or when k is close to #V) a dense solver is used: Lanczos buys nothing there.
   int dense_threshold = 600;
+  // Consulted before every Lanczos step of the block and Spectra modes (one pair of triangular solves, milliseconds
+  // even at 100k vertices) and between attempts; its status ends the solve at once. The factorisations themselves
+  // are not interrupted, nor the sliced mode's threads or the dense solver of small meshes.
+  CancelCheck cancel;
 };
 
 struct EigenBasis {

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <Eigen/CholmodSupport>
@@ -51,12 +52,16 @@ class EigenLdltSolver final : public ShiftedSolver {
 class ShiftInvertOperator {
  public:
   using Scalar = double;
-  ShiftInvertOperator(const ShiftedSolver& solver, const Eigen::VectorXd& sqrt_mass)
-      : solver_(solver), sqrt_mass_(sqrt_mass), b_(sqrt_mass.size()), x_(sqrt_mass.size()) {}
+  // `cancel` (optional) is checked before every application, where it throws CancelledWork; only for a solver
+  // driven by one thread.
+  ShiftInvertOperator(const ShiftedSolver& solver, const Eigen::VectorXd& sqrt_mass, CancelCheck cancel = nullptr)
+      : solver_(solver), sqrt_mass_(sqrt_mass), cancel_(std::move(cancel)), b_(sqrt_mass.size()),
+        x_(sqrt_mass.size()) {}
   Eigen::Index rows() const { return sqrt_mass_.size(); }
   Eigen::Index cols() const { return sqrt_mass_.size(); }
   void set_shift(double) {}  // the shift is baked into the factorisation
   void perform_op(const double* x_in, double* y_out) const {
+    CancelPoint(cancel_);
     const Eigen::Index n = rows();
     b_ = Eigen::Map<const Eigen::VectorXd>(x_in, n).cwiseProduct(sqrt_mass_);
     solver_.Solve(b_, x_);
@@ -68,6 +73,7 @@ class ShiftInvertOperator {
  private:
   const ShiftedSolver& solver_;
   const Eigen::VectorXd& sqrt_mass_;
+  const CancelCheck cancel_;
   mutable Eigen::VectorXd b_, x_;
   mutable int64_t applications_ = 0;
 };

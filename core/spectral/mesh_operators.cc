@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_format.h"
 #include "core/common/binary_io.h"
+#include "core/common/status_macros.h"
 #include "core/common/timer.h"
 
 namespace meshae {
@@ -94,6 +95,7 @@ absl::StatusOr<MeshOperators> ComputeMeshOperators(const TriMesh& mesh, const Me
   MeshOperators ops;
   LaplacianAndMass lm = CotanLaplacian(mesh.V, mesh.F);
   const double t_laplacian = watch.Lap();
+  MESHAE_RETURN_IF_ERROR(CheckCancel(options.eigensolver.cancel));
   EigensolverOptions eig = options.eigensolver;
   eig.k = options.k_eig;
   absl::StatusOr<EigenBasis> basis;
@@ -109,6 +111,7 @@ absl::StatusOr<MeshOperators> ComputeMeshOperators(const TriMesh& mesh, const Me
   ops.L = std::move(lm.L);
   ops.evals = std::move(basis->values);
   ops.evecs = std::move(basis->vectors);
+  MESHAE_RETURN_IF_ERROR(CheckCancel(options.eigensolver.cancel));
   if (options.compute_gradients) {
     ops.frames = ComputeTangentFrames(mesh.V, mesh.F);
     GradientOperators grads = ComputeGradientOperators(mesh.V, mesh.F, ops.frames, options.gradient);

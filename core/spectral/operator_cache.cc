@@ -3,9 +3,11 @@
 #include <sys/stat.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 
 #include "core/common/file_util.h"
+#include "core/common/status_macros.h"
 #include "spdlog/spdlog.h"
 
 namespace meshae {
@@ -61,9 +63,19 @@ absl::StatusOr<std::shared_ptr<const MeshOperators>> OperatorCache::GetOrCompute
     }
     std::shared_future<Result> pending = flight->second;
     lock.unlock();
+    // Waiting for another caller's computation: this caller's own cancellation still ends its wait.
+    const CancelCheck& cancel = options.eigensolver.cancel;
+    while (pending.wait_for(std::chrono::milliseconds(50)) != std::future_status::ready) {
+      MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
+    }
     const Result& r = pending.get();
-    // Errors are shared as they are; a success is looked up again above, where it is verified against this mesh.
-    if (!r.ok()) return r.status();
+    // Errors are shared as they are, except the other caller's cancellation: this one computes again then. A
+    // success is looked up again above, where it is verified against this mesh.
+    if (!r.ok()) {
+      const bool others_cancellation = absl::IsCancelled(r.status()) || absl::IsDeadlineExceeded(r.status());
+      if (others_cancellation && CheckCancel(cancel).ok()) continue;
+      return r.status();
+    }
   }
   Result result = Load(key, mesh, options);
   {

@@ -35,9 +35,10 @@
 //    publisher that ignores the lock cannot replace an existing version; a lost race is FailedPrecondition.
 //  - Before the rename the staging directory is verified and loaded exactly as Rescan would, so a version that
 //    would be refused never becomes visible.
-//  - Refused versions stay refused until their directory changes: the reason is kept with a fingerprint (inode
-//    and mtime of the version directory and of its manifest.json); a Rescan re-tries only when it differs.
-//    To fix a refused version, replace its directory (or rewrite its manifest.json).
+//  - Refused versions stay refused until their directory changes: the reason is kept with a fingerprint (path,
+//    type, inode, size and mtime of everything in the version directory, recursively); a Rescan re-tries only when
+//    it differs. So a plain copy into the store that was scanned before its last file landed is loaded once it has;
+//    the walk costs a stat per file of a refused version per rescan, a handful of files.
 //  - Loaded versions are immutable: Rescan never reloads a loaded version, only forgets it when its directory
 //    disappears. Holders of a shared_ptr keep using what they hold.
 //  - Version directory names must be canonical decimals ("1", not "01"); anything else that does not start
@@ -51,7 +52,10 @@ using Json = nlohmann::json;
 
 constexpr char kManifestFile[] = "manifest.json";
 constexpr char kFormat[] = "meshae-model";
-constexpr int kFormatVersion = 1;
+// 2 added "manifest_xxh3_128"; 1 (without it) is still read.
+constexpr int kFormatVersion = 2;
+constexpr int kOldestReadFormatVersion = 1;
+constexpr char kManifestChecksumKey[] = "manifest_xxh3_128";
 constexpr size_t kMaxNameLength = 64;
 constexpr int64_t kMaxVersion = int64_t{1} << 53;
 // <store>/<name>/.last_version: the highest version number Publish ever handed out for the model, so that a
@@ -178,7 +182,9 @@ absl::StatusOr<ModelManifest> ManifestFromJson(const Json& j) {
                                               "created_utc", "config",     "training", "metrics", "files"};
   if (!j.is_object()) return absl::InvalidArgumentError("manifest.json is not a JSON object");
   for (const auto& [key, value] : j.items()) {
-    if (!kKeys.count(key)) return absl::InvalidArgumentError(absl::StrCat("manifest.json has unknown key \"", key, "\""));
+    if (!kKeys.count(key) && key != kManifestChecksumKey) {
+      return absl::InvalidArgumentError(absl::StrCat("manifest.json has unknown key ", Quoted(key)));
+    }
   }
   for (const std::string& key : kKeys) {
     if (!j.contains(key)) return absl::InvalidArgumentError(absl::StrCat("manifest.json lacks \"", key, "\""));
@@ -193,9 +199,14 @@ absl::StatusOr<ModelManifest> ManifestFromJson(const Json& j) {
     return absl::InvalidArgumentError(absl::StrCat("manifest.json format is \"", format, "\", expected \"", kFormat, "\""));
   }
   const Json& fv = j.at("format_version");
-  if (!fv.is_number_integer() || fv.get<int64_t>() != kFormatVersion) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("manifest.json format_version is ", fv.dump(), ", this build reads ", kFormatVersion));
+  if (!fv.is_number_integer() || fv.get<int64_t>() < kOldestReadFormatVersion ||
+      fv.get<int64_t>() > kFormatVersion) {
+    return absl::InvalidArgumentError(absl::StrCat("manifest.json format_version is ", Quoted(fv.dump()),
+                                                   ", this build reads ", kOldestReadFormatVersion, " to ",
+                                                   kFormatVersion));
+  }
+  if (fv.get<int64_t>() >= 2 && !j.contains(kManifestChecksumKey)) {
+    return absl::InvalidArgumentError(absl::StrCat("manifest.json lacks \"", kManifestChecksumKey, "\""));
   }
   ModelManifest m;
   MESHAE_ASSIGN_OR_RETURN(m.name, string_field("name"));
@@ -259,29 +270,63 @@ absl::StatusOr<std::vector<FileEntry>> FilesFromJson(const Json& files, int64_t 
   return entries;
 }
 
+// XXH3-128 of the compact JSON of `j` without kManifestChecksumKey. nlohmann::json keeps object keys sorted and
+// prints numbers so that they read back exactly, so the same manifest always gives the same text.
+std::string ManifestChecksumOf(Json j) {
+  j.erase(kManifestChecksumKey);
+  const std::string text = j.dump();
+  return HashBytes(text.data(), text.size()).Hex();
+}
+
+// DataLoss when a manifest that carries a checksum does not match it: damage that leaves valid JSON (a changed
+// kind, a changed config value) is refused, not served.
+absl::Status CheckManifestChecksum(const Json& j, const std::string& manifest_path) {
+  const auto recorded = j.find(kManifestChecksumKey);
+  if (recorded == j.end()) return absl::OkStatus();  // format version 1
+  if (!recorded->is_string() || !IsLowerHex32(recorded->get<std::string>())) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(manifest_path, ": \"", kManifestChecksumKey, "\" must be 32 lowercase hex digits"));
+  }
+  if (recorded->get<std::string>() != ManifestChecksumOf(j)) {
+    return absl::DataLossError(absl::StrCat(manifest_path, " does not match its own checksum (",
+                                            kManifestChecksumKey, "): it was changed after it was written"));
+  }
+  return absl::OkStatus();
+}
+
 Json ManifestToJson(const ModelManifest& m, const Json& config, const Json& training, const Json& metrics,
                     const std::vector<FileEntry>& files) {
   Json list = Json::array();
   for (const FileEntry& f : files) list.push_back({{"path", f.path}, {"bytes", f.bytes}, {"xxh3_128", f.xxh3_128}});
-  return Json{{"format", kFormat},   {"format_version", kFormatVersion},
-              {"name", m.name},      {"version", m.version},
-              {"kind", m.kind},      {"created_utc", m.created_utc},
-              {"config", config},    {"training", training},
-              {"metrics", metrics},  {"files", std::move(list)}};
+  Json j{{"format", kFormat},   {"format_version", kFormatVersion},
+         {"name", m.name},      {"version", m.version},
+         {"kind", m.kind},      {"created_utc", m.created_utc},
+         {"config", config},    {"training", training},
+         {"metrics", metrics},  {"files", std::move(list)}};
+  j[kManifestChecksumKey] = ManifestChecksumOf(j);
+  return j;
 }
 
-// Inode and mtime of the version directory and of its manifest: a refused version is re-tried when it changes.
+// Path, type, inode, size and mtime of the version directory and of everything under it (not following links): a
+// refused version is re-tried when any of it changes. "-;" when the directory is gone.
 std::string Fingerprint(const std::string& dir) {
-  std::string fp;
-  for (const std::string& p : {dir, JoinPath(dir, kManifestFile)}) {
+  std::vector<std::string> entries;
+  const auto add = [&entries](const std::string& rel, const std::string& path) {
     struct stat st;
-    if (::lstat(p.c_str(), &st) != 0) {
-      absl::StrAppend(&fp, "-;");
-      continue;
-    }
-    absl::StrAppend(&fp, st.st_ino, ":", st.st_mtim.tv_sec, ".", st.st_mtim.tv_nsec, ":", st.st_size, ";");
+    if (::lstat(path.c_str(), &st) != 0) return false;
+    entries.push_back(absl::StrCat(rel, "|", st.st_mode, ":", st.st_ino, ":", st.st_size, ":", st.st_mtim.tv_sec,
+                                   ".", st.st_mtim.tv_nsec));
+    return true;
+  };
+  if (!add(".", dir)) return "-;";
+  std::error_code ec;
+  const fs::path base(dir);
+  for (fs::recursive_directory_iterator it(base, ec), end; !ec && it != end; it.increment(ec)) {
+    add(it->path().lexically_relative(base).generic_string(), it->path().string());
   }
-  return fp;
+  if (ec) entries.push_back(absl::StrCat("error:", ec.value()));
+  std::sort(entries.begin(), entries.end());  // directory order is not stable across file systems
+  return absl::StrJoin(entries, ";");
 }
 
 // An exclusive flock on <model_dir>/.publish.lock, released on destruction.
@@ -388,7 +433,24 @@ absl::Status CheckModelName(const std::string& name) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<ModelManifest> ReadAndVerifyModelDirectory(const std::string& dir, const ModelStoreOptions& options) {
+absl::StatusOr<std::string> ManifestChecksum(const std::string& manifest_json) {
+  const Json j = Json::parse(manifest_json, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object()) return absl::InvalidArgumentError("the manifest is not a JSON object");
+  return ManifestChecksumOf(j);
+}
+
+absl::StatusOr<std::string> ReadListedModelFile(const StoredModel& model, const std::string& relative_path,
+                                                int64_t max_bytes) {
+  const auto it = model.files.find(relative_path);
+  const std::string path = JoinPath(model.directory, relative_path);
+  if (it == model.files.end()) {
+    return absl::NotFoundError(absl::StrCat(path, " is not listed in the model's manifest.json"));
+  }
+  return ReadChecksummedFile(path, it->second.bytes, it->second.xxh3_128, max_bytes);
+}
+
+absl::StatusOr<ModelManifest> ReadAndVerifyModelDirectory(const std::string& dir, const ModelStoreOptions& options,
+                                                          std::map<std::string, ListedFile>* files) {
   const std::string manifest_path = JoinPath(dir, kManifestFile);
   absl::StatusOr<std::string> text = ReadFileToString(manifest_path, options.max_manifest_bytes);
   if (!text.ok()) return Annotate(text.status(), manifest_path);
@@ -398,6 +460,7 @@ absl::StatusOr<ModelManifest> ReadAndVerifyModelDirectory(const std::string& dir
   if (!manifest.ok()) return Annotate(manifest.status(), dir);
   absl::StatusOr<std::vector<FileEntry>> listed = FilesFromJson(j.at("files"), options.max_file_bytes);
   if (!listed.ok()) return Annotate(listed.status(), dir);
+  MESHAE_RETURN_IF_ERROR(CheckManifestChecksum(j, manifest_path));
 
   MESHAE_ASSIGN_OR_RETURN(const std::set<std::string> present, ListRegularFiles(dir));
   std::set<std::string> listed_paths;
@@ -415,6 +478,10 @@ absl::StatusOr<ModelManifest> ReadAndVerifyModelDirectory(const std::string& dir
     if (absl::Status s = ReadChecksummedFile(path, e.bytes, e.xxh3_128, options.max_file_bytes).status(); !s.ok()) {
       return s;
     }
+  }
+  if (files != nullptr) {
+    files->clear();
+    for (const FileEntry& e : *listed) (*files)[e.path] = ListedFile{e.bytes, e.xxh3_128};
   }
   return manifest;
 }
@@ -549,8 +616,8 @@ absl::Status ModelStore::Rescan() {
       spdlog::info("model store {}: loaded {} version {}", root_, c.name, c.version);
       continue;
     }
-    if (absl::IsNotFound(model.status()) && Fingerprint(JoinPath(JoinPath(root_, c.name), std::to_string(c.version))) ==
-                                                "-;-;") {
+    if (absl::IsNotFound(model.status()) &&
+        Fingerprint(JoinPath(JoinPath(root_, c.name), std::to_string(c.version))) == "-;") {
       continue;  // the directory went away while loading: nothing to refuse
     }
     const std::string reason(model.status().message());
@@ -717,13 +784,18 @@ absl::Status CheckReplaceableModelDirectory(const std::string& dir) {
 
 absl::StatusOr<std::shared_ptr<const StoredModel>> LoadModelDirectory(const std::string& dir,
                                                                        const ModelStoreOptions& options) {
-  MESHAE_ASSIGN_OR_RETURN(ModelManifest manifest, ReadAndVerifyModelDirectory(dir, options));
+  std::map<std::string, ListedFile> files;
+  MESHAE_ASSIGN_OR_RETURN(ModelManifest manifest, ReadAndVerifyModelDirectory(dir, options, &files));
   absl::StatusOr<SavedBasis> basis = ReadSavedBasis(JoinPath(dir, "basis"), options.basis_read);
   if (!basis.ok()) return Annotate(basis.status(), absl::StrCat(dir, ": basis"));
   auto model = std::make_shared<StoredModel>();
   model->manifest = std::move(manifest);
   model->directory = dir;
   model->basis = std::make_shared<const SavedBasis>(std::move(*basis));
+  model->files = std::move(files);
+  if (options.check_loaded) {
+    if (absl::Status s = options.check_loaded(*model); !s.ok()) return Annotate(s, dir);
+  }
   return std::shared_ptr<const StoredModel>(std::move(model));
 }
 

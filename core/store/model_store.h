@@ -1,18 +1,22 @@
 // The model store (docs/design.md section 9): a directory of versioned models that the server serves.
 //
 //   <store>/<name>/<version>/         version: a positive decimal integer, "1", "2", ...
-//       manifest.json                 {"format": "meshae-model", "format_version": 1, "name", "version", "kind",
+//       manifest.json                 {"format": "meshae-model", "format_version": 2, "name", "version", "kind",
 //                                      "created_utc", "config": {...}, "training": {...}, "metrics": {...},
-//                                      "files": [{"path", "bytes", "xxh3_128"}]}
+//                                      "files": [{"path", "bytes", "xxh3_128"}], "manifest_xxh3_128"}
 //       basis/                        the SavedBasis (core/model/saved_basis.h) of the model
 //       ...                           kind-specific files (e.g. weights for an autoencoder), all listed in "files"
 //
 // Publishing writes a complete version into a staging directory next to the model's directory, fsyncs it and
 // renames it into place (core/common/file_util.h), so a reader never sees a half-written version; a staging
 // directory left by a crash (name starting with '.') is ignored and removed by the next publish of that model.
-// Loading verifies the manifest, the size and checksum of every listed file and that no unlisted file is present,
-// then loads the basis; a version that fails is refused with a logged reason and never served, and the previous
-// good version of that model keeps serving. Rescan() picks up new versions without a restart.
+// Loading verifies the manifest (its own checksum "manifest_xxh3_128", over the manifest without that key), the size
+// and checksum of every listed file and that no unlisted file is present, loads the basis, then runs the options'
+// `check_loaded` (the server loads the version's codec there), so a version is loaded completely before it can
+// become the newest. A version that fails is refused with a logged reason and never served, and the previous good
+// version of that model keeps serving. Rescan() picks up new versions without a restart, and re-tries a refused
+// version when anything in its directory changed (a copy into the store that was still landing).
+// Format version 1 (written before the manifest checksum existed) is still read, without that checksum.
 //
 // Model names: 1-64 characters of [A-Za-z0-9_.-], not starting with '.' or '-' (they become directory names, so
 // nothing that could leave the store is accepted).
@@ -48,12 +52,25 @@ struct ModelManifest {
   std::string metrics_json = "{}";   // measured quality (e.g. codec-eval figures)
 };
 
+// A file a manifest lists, as the manifest recorded it.
+struct ListedFile {
+  int64_t bytes = 0;
+  std::string xxh3_128;
+};
+
 // One loaded, verified version.
 struct StoredModel {
   ModelManifest manifest;
   std::string directory;                     // <store>/<name>/<version>
   std::shared_ptr<const SavedBasis> basis;  // loaded from basis/
+  std::map<std::string, ListedFile> files;  // relative path -> what manifest.json recorded for it
 };
+
+// The bytes of `relative_path` in `model`'s directory, checked against its manifest's size and checksum again at
+// this read (a kind's loader reads its files through this, so a file changed after the version was verified is
+// refused, DataLoss naming it, instead of served). NotFound when the manifest does not list the path.
+absl::StatusOr<std::string> ReadListedModelFile(const StoredModel& model, const std::string& relative_path,
+                                                int64_t max_bytes);
 
 // A version that was refused, for operators (logs, GetModel).
 struct RefusedVersion {
@@ -66,6 +83,10 @@ struct ModelStoreOptions {
   SavedBasisReadOptions basis_read;
   int64_t max_manifest_bytes = int64_t{16} << 20;
   int64_t max_file_bytes = int64_t{4} << 30;
+  // Run on every version after its files and basis are verified and loaded, before it is listed (Rescan, Publish
+  // before its rename, LoadModelDirectory): the rest of a complete load, by the kind's own loader, which this
+  // library does not know. An error refuses the version with that reason. Unset: nothing more is checked.
+  std::function<absl::Status(const StoredModel&)> check_loaded;
 };
 
 class ModelStore {
@@ -118,8 +139,15 @@ class ModelStore {
 };
 
 // Reads and verifies <dir>/manifest.json and every file it lists (sizes, checksums, no unlisted files) without
-// loading the basis. DataLoss naming the file for mismatches; InvalidArgument for a malformed manifest.
-absl::StatusOr<ModelManifest> ReadAndVerifyModelDirectory(const std::string& dir, const ModelStoreOptions& options);
+// loading the basis. DataLoss naming the file for mismatches (the manifest's own checksum included);
+// InvalidArgument for a malformed manifest. `files`, when given, receives the listed files.
+absl::StatusOr<ModelManifest> ReadAndVerifyModelDirectory(const std::string& dir, const ModelStoreOptions& options,
+                                                          std::map<std::string, ListedFile>* files = nullptr);
+
+// The checksum a manifest carries as "manifest_xxh3_128": XXH3-128 (hex) of the compact JSON of the manifest
+// object without that key. InvalidArgument when `manifest_json` is not a JSON object. For tools and tests that
+// edit a manifest on purpose.
+absl::StatusOr<std::string> ManifestChecksum(const std::string& manifest_json);
 
 // A model version written outside a store (`meshae-lab train --out DIR`): the same files and checks as a store
 // version, written atomically (staging sibling, fsync, rename); an existing DIR is replaced only when it is a

@@ -1,7 +1,9 @@
 # meshae-server replicas behind the `meshae` Service. The image's ENTRYPOINT supplies --listen 0.0.0.0:50051,
 # --model-store /var/lib/meshae/models and --data-root /var/lib/meshae/data; args add the tunables from the
-# ConfigMap. Probes use Kubernetes' native gRPC probe (grpc.health.v1; Kubernetes >= 1.24): the server reports
-# NOT_SERVING until the model store is loaded, and again while it drains after SIGTERM.
+# ConfigMap. Probes use Kubernetes' native gRPC probe (grpc.health.v1; Kubernetes >= 1.24) on the service name
+# meshae.v1.Meshae: NOT_SERVING until the model store is loaded, and again while it drains after SIGTERM. The plain
+# check ("") also turns NOT_SERVING when a model's newest version was refused; the probes do not ask it, since a
+# restart cannot fix a bad version on the shared volume (alert on it, or on meshae_store_refused_versions, instead).
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -56,17 +58,20 @@ spec:
           startupProbe:            # loading a large store can take a while; liveness waits for it
             grpc:
               port: 50051
+              service: meshae.v1.Meshae
             periodSeconds: 5
             failureThreshold: 60
           readinessProbe:
             grpc:
               port: 50051
+              service: meshae.v1.Meshae
             periodSeconds: 5
             timeoutSeconds: 3
             failureThreshold: 2
           livenessProbe:
             grpc:
               port: 50051
+              service: meshae.v1.Meshae
             periodSeconds: 20
             timeoutSeconds: 5
             failureThreshold: 3

@@ -114,10 +114,24 @@ def _parse_health(data):
     return status
 
 
-def health_status(channel, timeout=5.0):
+# The server's health names (server/health_reporter.h): "" is the whole server (every model included),
+# SERVING_SERVICE only whether it takes calls, model_health_service(name) one model.
+SERVING_SERVICE = "meshae.v1.Meshae"
+
+
+def model_health_service(name):
+    return f"{SERVING_SERVICE}/{name}"
+
+
+def _health_request(service):
+    data = service.encode()
+    return b"" if not data else b"\x0a" + bytes([len(data)]) + data  # field 1 (string); names here are < 128 bytes
+
+
+def health_status(channel, timeout=5.0, service=""):
     call = channel.unary_unary("/grpc.health.v1.Health/Check", request_serializer=lambda b: b,
                                response_deserializer=_parse_health)
-    return call(b"", timeout=timeout)
+    return call(_health_request(service), timeout=timeout)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -221,7 +235,7 @@ class Server:
         self.channel = grpc.insecure_channel(self.address)
         while True:
             try:
-                if health_status(self.channel, timeout=2.0) == SERVING:
+                if health_status(self.channel, timeout=2.0, service=SERVING_SERVICE) == SERVING:
                     break
             except grpc.RpcError:
                 pass
@@ -244,9 +258,9 @@ class Server:
                                  f"stdout: {p.stdout}\nstderr: {p.stderr[-3000:]}")
         return p
 
-    def healthy(self):
+    def healthy(self, service=""):
         try:
-            return health_status(self.channel) == SERVING
+            return health_status(self.channel, service=service) == SERVING
         except grpc.RpcError:
             return False
 

@@ -131,6 +131,17 @@ def main():
         refused = [ln for ln in server.log().splitlines() if "refus" in ln.lower() and "3" in ln]
         print("server log on v3: " + (refused[0] if refused else "(nothing)"), flush=True)
         check(bool(refused), "the server logged why it refused v3")
+        check(not server.healthy(), "health of the whole server is NOT_SERVING while m's newest version is refused")
+        check(not server.healthy(harness.model_health_service("m")), "health of model m is NOT_SERVING")
+        check(server.healthy(harness.SERVING_SERVICE), "health of meshae.v1.Meshae (the probes') stays SERVING")
+
+        # 2b. The refused v3 removed: m serves its newest version again and health says so.
+        shutil.rmtree(os.path.join(store, "m", "3"))
+        deadline = time.monotonic() + 30
+        while not server.healthy() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        check(server.healthy() and server.healthy(harness.model_health_service("m")),
+              "health SERVING again once the refused v3 is gone")
 
     # 3. kill -9 during Train, early (first RUNNING) and late (the basis / publish stage); a restart on the same
     # store serves exactly what was there before.

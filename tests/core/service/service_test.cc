@@ -3,12 +3,14 @@
 // autoencoder (spectral and global pooling) trained as a job and served by the same LatentService.
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <functional>
 #include <numeric>
 #include <string>
 
 #include <nlohmann/json.hpp>
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "core/common/file_util.h"
@@ -16,7 +18,9 @@
 #include "core/data/synthetic_collection.h"
 #include "core/mesh/normalization.h"
 #include "core/mesh/primitives.h"
+#include "core/model/autoencoder_model.h"
 #include "core/nn/matmul_precision.h"
+#include "core/service/codec_loader.h"
 #include "core/service/latent_service.h"
 #include "core/service/model_kinds.h"
 #include "core/service/model_trainer.h"
@@ -235,6 +239,30 @@ TEST_F(ServiceTest, EncodeRefusals) {
   EXPECT_EQ(service_->Match(mesh, mesh, "", 0, late).status().code(), absl::StatusCode::kDeadlineExceeded);
 }
 
+// A deadline reaches into the work: the check is consulted within the eigensolve and the matching (many times,
+// not only between stages), and a refusal there ends the Encode with its status.
+TEST_F(ServiceTest, CancellationReachesIntoTheOperatorsAndTheMatching) {
+  TriMesh mesh = MakeIcosphere(4, 1.1);  // never encoded before: its operators are computed here
+  int calls = 0;
+  const CancelCheck counting = [&calls] {
+    ++calls;
+    return absl::OkStatus();
+  };
+  ASSERT_TRUE(service_->Encode("shapes", 0, mesh, "", counting).ok());
+  EXPECT_GT(calls, 20);
+
+  mesh.V.col(0) *= 1.2;  // another shape (a uniform scale would normalise away): its operators are computed again
+  int refused_after = 0;
+  const CancelCheck deadline = [&refused_after] {
+    return ++refused_after > 12 ? absl::DeadlineExceededError("deadline exceeded") : absl::OkStatus();
+  };
+  const absl::Status stopped = service_->Encode("shapes", 0, mesh, "", deadline).status();
+  EXPECT_TRUE(absl::IsDeadlineExceeded(stopped)) << stopped;
+  EXPECT_EQ(refused_after, 13);
+  // The cancelled computation left nothing behind: the same mesh encodes normally afterwards.
+  EXPECT_TRUE(service_->Encode("shapes", 0, mesh, "", nullptr).ok());
+}
+
 TEST_F(ServiceTest, MatchOfAMeshToItselfIsTheIdentity) {
   const auto [mesh, category] = TestShape();
   const MatchResult m = service_->Match(mesh, mesh, "", 0, nullptr).value();
@@ -427,6 +455,52 @@ TEST_F(AutoencoderJobsTest, TrainsPublishesAndServesASpectralAutoencoder) {
   ExpectServes("ae", kK2, kFeatures);
 }
 
+// A store opened as the server opens it (check_loaded: the codec must load) refuses an autoencoder version whose
+// manifest is intact and re-checksummed but names a network its weights do not fit, and a version whose weights
+// changed after it was loaded is refused at the codec's read, not served.
+TEST_F(AutoencoderJobsTest, AVersionIsLoadedCompletelyBeforeItIsListed) {
+  const Watched w = Watch(jobs_->Start(AutoencoderSpec("ae-checked")).value().id);
+  ASSERT_EQ(w.last.state, OperationState::kSucceeded) << w.last.error;
+  const std::string source = store_->Get("ae-checked").value()->directory;
+
+  testing::ScratchDir scratch("service_test_checked_store");
+  const std::string root = scratch.Sub("store");
+  std::filesystem::create_directories(root + "/ae-checked");
+  std::filesystem::copy(source, root + "/ae-checked/1", std::filesystem::copy_options::recursive);
+  std::filesystem::copy(source, root + "/ae-checked/2", std::filesystem::copy_options::recursive);
+  const std::string manifest_path = root + "/ae-checked/2/manifest.json";
+  nlohmann::json manifest = nlohmann::json::parse(ReadFileToString(manifest_path).value());
+  manifest["version"] = 2;
+  manifest["config"]["width"] = 24;  // a valid network, but not the one the weights are for
+  manifest["manifest_xxh3_128"] = ManifestChecksum(manifest.dump()).value();
+  ASSERT_TRUE(WriteFileAtomically(manifest_path, manifest.dump(2)).ok());
+
+  ModelStoreOptions options;
+  options.check_loaded = [](const StoredModel& model) { return CheckStoredModelLoads(model); };
+  auto checked = ModelStore::Open(root, options).value();
+  ASSERT_TRUE(checked->Rescan().ok());
+  EXPECT_EQ(checked->Versions("ae-checked"), std::vector<int64_t>{1});
+  ASSERT_EQ(checked->Refused().size(), 1u);
+  EXPECT_EQ(checked->Refused().front().version, 2);
+  // Without the complete load the store would list v2 as the newest, and every Encode of it would fail.
+  auto unchecked = ModelStore::Open(root).value();
+  ASSERT_TRUE(unchecked->Rescan().ok());
+  EXPECT_EQ(unchecked->Versions("ae-checked"), (std::vector<int64_t>{1, 2}));
+
+  // v1's weights replaced after it was loaded (same size, one byte off): the codec's read refuses them.
+  const std::string weights = root + "/ae-checked/1/" + kAutoencoderWeightsFile;
+  std::string bytes = ReadFileToString(weights).value();
+  bytes[bytes.size() / 2] ^= 0x5A;
+  ASSERT_TRUE(WriteFileAtomically(weights, bytes).ok());
+  LatentService service(checked.get(), cache_);
+  const Dataset dataset = LoadDataset(*data_dir_).value();
+  const DatasetCategory& category = dataset.categories.front();
+  const absl::Status encoded =
+      service.Encode("ae-checked", 0, LoadShapeMesh(dataset, category.template_shape).value(), category.name, nullptr)
+          .status();
+  EXPECT_TRUE(absl::IsDataLoss(encoded)) << encoded;
+}
+
 TEST_F(AutoencoderJobsTest, AModelTrainedInBFloat16IsServedInBFloat16) {
   TrainJobRequest spec = AutoencoderSpec("ae-bf16");
   spec.training.training.matmul_precision = nn::MatmulPrecision::kBFloat16;
@@ -525,6 +599,128 @@ TEST_F(AutoencoderJobsTest, StartRefusesBadAutoencoderSettings) {
     r.learned_options_given = true;
   }, "autoencoder options for a linear model");
   EXPECT_TRUE(store_->Versions("ae-bad").empty());
+}
+
+// Waits for the end of operation `id` in `jobs`; with `until`, returns as soon as it holds.
+OperationStatus WaitFor(TrainingJobs& jobs, const std::string& id,
+                        const std::function<bool(const OperationStatus&)>& until = nullptr) {
+  OperationStatus status = jobs.Get(id).value();
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::minutes(3);
+  while (!status.done() && !(until && until(status)) && std::chrono::steady_clock::now() < give_up) {
+    status = jobs.WaitForChange(id, status.revision, std::chrono::milliseconds(500)).value();
+  }
+  return status;
+}
+
+TEST_F(AutoencoderJobsTest, AnEndedOperationIsStillKnownAfterARestart) {
+  testing::ScratchDir scratch("service_test_records");
+  TrainingJobsOptions options;
+  options.records_dir = scratch.Sub("ops");
+  std::string id;
+  int64_t version = 0;
+  {
+    TrainingJobs jobs(store_, cache_, options);
+    TrainJobRequest spec = AutoencoderSpec("ae-recorded");
+    spec.training.kind = ModelKind::kLinear;
+    spec.training.learned_options_given = false;
+    id = jobs.Start(spec).value().id;
+    const OperationStatus done = WaitFor(jobs, id);
+    ASSERT_EQ(done.state, OperationState::kSucceeded) << done.error;
+    version = done.result_version;
+  }
+  TrainingJobs restarted(store_, cache_, options);
+  EXPECT_TRUE(restarted.recovered().empty());
+  const OperationStatus after = restarted.Get(id).value();
+  EXPECT_EQ(after.state, OperationState::kSucceeded);
+  EXPECT_EQ(after.result_version, version);
+  EXPECT_EQ(after.model_name, "ae-recorded");
+  // A new operation of the restarted process never gets an id of the old one.
+  const std::string second = restarted.Start(AutoencoderSpec("ae-recorded-2")).value().id;
+  EXPECT_NE(second, id);
+  ASSERT_TRUE(restarted.Cancel(second).ok());
+  EXPECT_EQ(WaitFor(restarted, second).state, OperationState::kCancelled);
+  EXPECT_TRUE(absl::IsFailedPrecondition(restarted.Resumable(id).status()));
+}
+
+// A job stopped by the server's shutdown in its training stage is INTERRUPTED, the restarted process reports it so,
+// and a resumption (same id) continues from its last epoch checkpoint to a published model. Its uploaded dataset
+// lives in the operation's files until it ends.
+TEST_F(AutoencoderJobsTest, AnInterruptedTrainingResumesFromItsCheckpoint) {
+  testing::ScratchDir scratch("service_test_records");
+  TrainingJobsOptions options;
+  options.records_dir = scratch.Sub("ops");
+  const std::string upload = scratch.Sub("upload-1");
+  std::filesystem::copy(*data_dir_, upload, std::filesystem::copy_options::recursive);
+  TrainJobRequest spec = AutoencoderSpec("ae-resumed");
+  spec.training.training.epochs = 300;  // ~10 ms each here: long enough to stop it in the middle
+  spec.dataset_dir = upload;
+  spec.remove_dataset_dir_when_done = true;
+  spec.front_end_request = "the front end's own request";
+  std::string id;
+  {
+    TrainingJobs jobs(store_, cache_, options);
+    id = jobs.Start(spec).value().id;
+    EXPECT_FALSE(std::filesystem::exists(upload));  // moved into the operation's files
+    const OperationStatus at_epoch_3 =
+        WaitFor(jobs, id, [](const OperationStatus& s) { return s.stage == "training" && s.epoch >= 3; });
+    ASSERT_FALSE(at_epoch_3.done()) << at_epoch_3.error;
+    jobs.Shutdown();
+    const OperationStatus stopped = jobs.Get(id).value();
+    EXPECT_EQ(stopped.state, OperationState::kInterrupted);
+    EXPECT_THAT(std::string(stopped.error.message()), ::testing::HasSubstr("resume_operation " + id));
+  }
+  EXPECT_TRUE(store_->Versions("ae-resumed").empty());
+
+  TrainingJobs restarted(store_, cache_, options);
+  ASSERT_EQ(restarted.recovered().size(), 1u);
+  EXPECT_EQ(restarted.recovered()[0].status.id, id);
+  EXPECT_EQ(restarted.Get(id).value().state, OperationState::kInterrupted);
+  const OperationRecord record = restarted.Resumable(id).value();
+  EXPECT_EQ(record.front_end_request, "the front end's own request");
+  EXPECT_TRUE(record.owns_dataset);
+  EXPECT_TRUE(std::filesystem::is_directory(record.dataset_dir));
+
+  TrainJobRequest resume = AutoencoderSpec("");
+  resume.training.training.epochs = 300;
+  resume.resume_operation = id;
+  resume.dataset_dir = record.dataset_dir;
+  resume.remove_dataset_dir_when_done = true;
+  const OperationStatus queued = restarted.Start(resume).value();
+  EXPECT_EQ(queued.id, id);
+  EXPECT_EQ(queued.resumptions, 1);
+  const OperationStatus done = WaitFor(restarted, id);
+  ASSERT_EQ(done.state, OperationState::kSucceeded) << done.error;
+  const auto model = store_->Get("ae-resumed").value();
+  const nlohmann::json training = nlohmann::json::parse(model->manifest.training_json);
+  EXPECT_GE(training.at("resumed_from_epoch").get<int>(), 2);
+  EXPECT_EQ(training.at("epochs_run").get<int>() + training.at("resumed_from_epoch").get<int>(), 300);
+  EXPECT_FALSE(std::filesystem::exists(record.dataset_dir));  // the ended operation's files are gone
+  // Ended: not resumable again; and a second resumption of an unknown id is NotFound.
+  EXPECT_TRUE(absl::IsFailedPrecondition(restarted.Resumable(id).status()));
+  resume.resume_operation = OperationRecords::NewId();
+  EXPECT_TRUE(absl::IsNotFound(restarted.Start(resume).status()));
+}
+
+TEST_F(AutoencoderJobsTest, CancellingAnInterruptedOperationFreesItsFiles) {
+  testing::ScratchDir scratch("service_test_records");
+  TrainingJobsOptions options;
+  options.records_dir = scratch.Sub("ops");
+  TrainJobRequest spec = AutoencoderSpec("ae-given-up");
+  spec.training.training.epochs = 50;
+  std::string id;
+  {
+    TrainingJobs jobs(store_, cache_, options);
+    id = jobs.Start(spec).value().id;
+    WaitFor(jobs, id, [](const OperationStatus& s) { return s.stage == "training"; });
+    jobs.Shutdown();
+  }
+  TrainingJobs restarted(store_, cache_, options);
+  const std::string files = options.records_dir + "/" + id;
+  EXPECT_TRUE(std::filesystem::exists(files));
+  const OperationStatus cancelled = restarted.Cancel(id).value();
+  EXPECT_EQ(cancelled.state, OperationState::kCancelled);
+  EXPECT_FALSE(std::filesystem::exists(files));
+  EXPECT_EQ(restarted.Get(id).value().state, OperationState::kCancelled);
 }
 
 }  // namespace

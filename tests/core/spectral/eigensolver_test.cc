@@ -263,3 +263,36 @@ TEST(EigensolverTest, SparseLdltSolvesAndCountsInertia) {
 
 }  // namespace
 }  // namespace meshae
+
+namespace meshae {
+namespace {
+
+// The cancel check is consulted inside the Lanczos iterations (not only before and after the solve), in both the
+// block and the Spectra modes, and its status ends the solve.
+TEST(EigensolverTest, CancellationReachesTheLanczosIterations) {
+  const TriMesh sphere = MakeIcosphere(4);  // 2562 vertices: Lanczos, not dense
+  const LaplacianAndMass lm = CotanLaplacian(sphere.V, sphere.F);
+  for (const bool block : {true, false}) {
+    SCOPED_TRACE(block ? "block Lanczos" : "Spectra");
+    EigensolverOptions options;
+    options.k = 32;
+    options.block_lanczos = block;
+    int consulted = 0;
+    options.cancel = [&consulted]() { return ++consulted > 5 ? absl::DeadlineExceededError("deadline") : absl::OkStatus(); };
+    const absl::StatusOr<EigenBasis> cancelled = SolveGeneralizedEigenproblem(lm, options);
+    EXPECT_TRUE(absl::IsDeadlineExceeded(cancelled.status())) << cancelled.status();
+    EXPECT_EQ(consulted, 6);  // it stopped at the first refusal: no fallback mode ran after it
+
+    int calls = 0;
+    options.cancel = [&calls]() {
+      ++calls;
+      return absl::OkStatus();
+    };
+    const absl::StatusOr<EigenBasis> full = SolveGeneralizedEigenproblem(lm, options);
+    ASSERT_TRUE(full.ok()) << full.status();
+    EXPECT_GT(calls, 20) << "consulted once per Lanczos step, " << full->operator_applications << " steps";
+  }
+}
+
+}  // namespace
+}  // namespace meshae

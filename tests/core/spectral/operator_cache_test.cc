@@ -2,7 +2,10 @@
 
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
 #include <filesystem>
+#include <future>
 #include <fstream>
 #include <thread>
 #include <vector>
@@ -128,6 +131,38 @@ TEST(OperatorCacheTest, ErrorsAreReturnedNotCached) {
   OperatorCache cache;
   EXPECT_FALSE(cache.GetOrCompute(TriMesh{}, SmallOptions()).ok());
   EXPECT_EQ(cache.stats().memory_entries, 0u);
+}
+
+}  // namespace
+}  // namespace meshae
+
+namespace meshae {
+namespace {
+
+// A caller whose request is cancelled stops its own computation; another caller waiting for the same operators is
+// not failed by that cancellation: it computes them itself.
+TEST(OperatorCacheTest, OneCallersCancellationDoesNotFailAnotherWaitingForTheSameMesh) {
+  OperatorCache cache;
+  const TriMesh mesh = testing::MakeLumpyEllipsoid(4);
+  std::promise<void> computing;
+  std::atomic<bool> signalled{false};
+  MeshOperatorOptions cancelled = SmallOptions();
+  cancelled.eigensolver.cancel = [&]() -> absl::Status {
+    if (!signalled.exchange(true)) computing.set_value();
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));  // gives the second caller time to start waiting
+    return absl::CancelledError("the client went away");
+  };
+  absl::StatusOr<std::shared_ptr<const MeshOperators>> first, second;
+  std::thread a([&] { first = cache.GetOrCompute(mesh, cancelled); });
+  computing.get_future().wait();
+  std::thread b([&] { second = cache.GetOrCompute(mesh, SmallOptions()); });
+  a.join();
+  b.join();
+  EXPECT_TRUE(absl::IsCancelled(first.status())) << first.status();
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_EQ((*second)->k(), 16);
+  EXPECT_TRUE(cache.GetOrCompute(mesh, SmallOptions()).ok());
+  EXPECT_EQ(cache.stats().memory_hits, 1);
 }
 
 }  // namespace

@@ -264,7 +264,8 @@ TEST(ModelStoreTest, WriteFilesAreListedWithChecksums) {
   ASSERT_NE(published, nullptr);
   const Json manifest = ReadManifest(published->directory);
   EXPECT_EQ(manifest["format"], "meshae-model");
-  EXPECT_EQ(manifest["format_version"], 1);
+  EXPECT_EQ(manifest["format_version"], 2);
+  EXPECT_EQ(manifest["manifest_xxh3_128"], ManifestChecksum(manifest.dump()).value());
   EXPECT_EQ(manifest["name"], "chairs");
   EXPECT_EQ(manifest["version"], 1);
   bool found_weights = false, found_basis_manifest = false;
@@ -395,9 +396,17 @@ TEST(ModelStoreTest, SymlinkIsRefused) {
   EXPECT_THAT(RefusalOf(*store, "chairs", 1), HasSubstr("link"));
 }
 
-void EditManifest(const std::string& dir, const std::function<void(Json&)>& edit) {
+// Edits a manifest as a tool would that knows the format: the manifest's own checksum is recomputed, so that what
+// is refused is the edit itself. `keep_checksum` leaves the old checksum, as damage or a careless hand edit would.
+void EditManifest(const std::string& dir, const std::function<void(Json&)>& edit, bool keep_checksum = false) {
   Json j = ReadManifest(dir);
+  const Json before = j.value("manifest_xxh3_128", Json());
   edit(j);
+  // An edit of the checksum itself is kept as it is.
+  const bool checksum_edited = j.value("manifest_xxh3_128", Json()) != before;
+  if (!keep_checksum && !checksum_edited && j.contains("manifest_xxh3_128")) {
+    j["manifest_xxh3_128"] = ManifestChecksum(j.dump()).value();
+  }
   WriteText(dir + "/manifest.json", j.dump(2));
 }
 
@@ -412,7 +421,9 @@ TEST(ModelStoreTest, BadManifestsAreRefused) {
       {"wrong name", [](Json& j) { j["name"] = "tables"; }, "name"},
       {"wrong version", [](Json& j) { j["version"] = 7; }, "version"},
       {"wrong format", [](Json& j) { j["format"] = "meshae-basis"; }, "format"},
-      {"future format version", [](Json& j) { j["format_version"] = 2; }, "format_version"},
+      {"future format version", [](Json& j) { j["format_version"] = 3; }, "format_version"},
+      {"format 2 without its checksum", [](Json& j) { j.erase("manifest_xxh3_128"); }, "manifest_xxh3_128"},
+      {"malformed checksum", [](Json& j) { j["manifest_xxh3_128"] = "xyz"; }, "manifest_xxh3_128"},
       {"config not an object", [](Json& j) { j["config"] = "k1=12"; }, "config"},
       {"missing kind", [](Json& j) { j.erase("kind"); }, "kind"},
       {"dot-dot path", [](Json& j) { j["files"].push_back({{"path", "../1/manifest.json"}, {"bytes", 1},
@@ -589,6 +600,146 @@ TEST(ModelStoreTest, ConcurrentPublishersGetDistinctVersions) {
   auto c = OpenStore(root);
   ASSERT_TRUE(c->Rescan().ok());
   EXPECT_THAT(c->Versions("chairs"), ElementsAre(1, 2, 3, 4));
+}
+
+}  // namespace
+}  // namespace meshae
+
+namespace meshae {
+namespace {
+
+TEST(ModelStoreTest, ManifestChangedAfterWritingIsRefused) {
+  // A one-byte change of the kind, and a changed config value: valid JSON, every listed file intact, yet not what
+  // was published.
+  const std::vector<std::pair<std::string, std::function<void(Json&)>>> edits = {
+      {"kind", [](Json& j) { j["kind"] = "linean"; }},
+      {"config value", [](Json& j) { j["config"]["k2"] = 9; }},
+  };
+  for (const auto& [what, edit] : edits) {
+    SCOPED_TRACE(what);
+    ScratchDir scratch;
+    const std::string root = scratch.Sub("store");
+    {
+      auto store = OpenStore(root);
+      MustPublish(*store);
+      MustPublish(*store);
+    }
+    EditManifest(root + "/chairs/2", edit, /*keep_checksum=*/true);
+    auto store = OpenStore(root);
+    ASSERT_TRUE(store->Rescan().ok());
+    EXPECT_THAT(store->Versions("chairs"), ElementsAre(1));
+    EXPECT_THAT(RefusalOf(*store, "chairs", 2), HasSubstr("does not match its own checksum"));
+    EXPECT_EQ(store->Get("chairs").value()->manifest.version, 1);
+  }
+}
+
+TEST(ModelStoreTest, FormatVersion1WithoutChecksumIsStillRead) {
+  ScratchDir scratch;
+  const std::string root = scratch.Sub("store");
+  MustPublish(*OpenStore(root));
+  EditManifest(root + "/chairs/1", [](Json& j) {
+    j.erase("manifest_xxh3_128");
+    j["format_version"] = 1;
+  });
+  auto store = OpenStore(root);
+  ASSERT_TRUE(store->Rescan().ok());
+  EXPECT_THAT(store->Versions("chairs"), ElementsAre(1));
+}
+
+TEST(ModelStoreTest, PlainCopyScannedBeforeItsLastFileLandedIsLoadedOnceComplete) {
+  ScratchDir scratch;
+  const std::string source = scratch.Sub("lab-model");
+  auto written = WriteModelDirectory(source, [] {
+    ModelManifest m = TestManifest();
+    m.version = 1;
+    return m;
+  }(), TestBasis(), [](const std::string& dir) { return WriteFileAtomically(dir + "/weights.bin", "w8"); });
+  ASSERT_TRUE(written.ok()) << written.status();
+
+  const std::string root = scratch.Sub("store");
+  auto store = OpenStore(root);
+  // `cp -r` in progress: the manifest and the basis are there, the weights not yet.
+  fs::create_directories(root + "/chairs");
+  fs::copy(source, root + "/chairs/1", fs::copy_options::recursive);
+  fs::remove(root + "/chairs/1/weights.bin");
+  ASSERT_TRUE(store->Rescan().ok());
+  EXPECT_THAT(RefusalOf(*store, "chairs", 1), HasSubstr("weights.bin"));
+  EXPECT_THAT(store->Versions("chairs"), IsEmpty());
+
+  // The last file lands (the directory and manifest are untouched): the next scan loads the version.
+  fs::copy_file(source + "/weights.bin", root + "/chairs/1/weights.bin");
+  ASSERT_TRUE(store->Rescan().ok());
+  EXPECT_THAT(store->Versions("chairs"), ElementsAre(1));
+  EXPECT_EQ(RefusalOf(*store, "chairs", 1), "");
+}
+
+TEST(ModelStoreTest, UnchangedRefusedVersionIsNotReloaded) {
+  ScratchDir scratch;
+  const std::string root = scratch.Sub("store");
+  MustPublish(*OpenStore(root));
+  int checks = 0;
+  ModelStoreOptions options;
+  options.check_loaded = [&checks](const StoredModel&) {
+    ++checks;
+    return absl::FailedPreconditionError("the codec does not load");
+  };
+  auto store = ModelStore::Open(root, options).value();
+  ASSERT_TRUE(store->Rescan().ok());
+  ASSERT_TRUE(store->Rescan().ok());
+  EXPECT_EQ(checks, 1);
+}
+
+TEST(ModelStoreTest, VersionFailingTheCompleteLoadIsRefusedAndNeverPublished) {
+  ScratchDir scratch;
+  const std::string root = scratch.Sub("store");
+  MustPublish(*OpenStore(root));
+  ModelStoreOptions options;
+  // Stands for the kind's loader: refuses a config it cannot serve.
+  options.check_loaded = [](const StoredModel& model) -> absl::Status {
+    const Json config = Json::parse(model.manifest.config_json);
+    if (config.value("k2", 0) != 10) return absl::InvalidArgumentError("config k2 is not servable");
+    return absl::OkStatus();
+  };
+  {
+    auto checked = ModelStore::Open(root, options).value();
+    ASSERT_TRUE(checked->Rescan().ok());
+    EXPECT_THAT(checked->Versions("chairs"), ElementsAre(1));
+  }
+  // A hand-edited, correctly re-checksummed version 2 whose config the loader refuses: v1 keeps serving.
+  fs::copy(root + "/chairs/1", root + "/chairs/2", fs::copy_options::recursive);
+  EditManifest(root + "/chairs/2", [](Json& j) {
+    j["version"] = 2;
+    j["config"]["k2"] = 11;
+  });
+  auto store = ModelStore::Open(root, options).value();
+  ASSERT_TRUE(store->Rescan().ok());
+  EXPECT_THAT(store->Versions("chairs"), ElementsAre(1));
+  EXPECT_THAT(RefusalOf(*store, "chairs", 2), HasSubstr("config k2 is not servable"));
+
+  // Publish runs the same load on its staging directory: nothing becomes visible, the number is not used up.
+  ModelManifest bad = TestManifest();
+  bad.config_json = R"({"k1": 12, "k2": 11})";
+  auto published = store->Publish(bad, TestBasis());
+  EXPECT_TRUE(absl::IsInvalidArgument(published.status())) << published.status();
+  EXPECT_THAT(store->Versions("chairs"), ElementsAre(1));
+  auto good = store->Publish(TestManifest(), TestBasis());
+  ASSERT_TRUE(good.ok()) << good.status();
+  EXPECT_EQ((*good)->manifest.version, 3);  // 2 is on disk (refused), so the next number is 3
+}
+
+TEST(ModelStoreTest, ListedFileChangedAfterLoadingIsRefusedAtItsRead) {
+  ScratchDir scratch;
+  auto store = OpenStore(scratch.Sub("store"));
+  auto published = MustPublish(*store, "chairs", [](const std::string& dir) {
+    return WriteFileAtomically(dir + "/weights.bin", "original weights");
+  });
+  ASSERT_NE(published, nullptr);
+  EXPECT_EQ(ReadListedModelFile(*published, "weights.bin", 1 << 20).value(), "original weights");
+  WriteText(published->directory + "/weights.bin", "replaced weights");
+  const absl::Status changed = ReadListedModelFile(*published, "weights.bin", 1 << 20).status();
+  EXPECT_TRUE(absl::IsDataLoss(changed)) << changed;
+  EXPECT_THAT(std::string(changed.message()), HasSubstr("weights.bin"));
+  EXPECT_TRUE(absl::IsNotFound(ReadListedModelFile(*published, "other.bin", 1 << 20).status()));
 }
 
 }  // namespace
