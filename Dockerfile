@@ -40,6 +40,7 @@ RUN apt-get update \
       libopenblas0-pthread \
       libqhull-r8.0 \
       libxxhash0 \
+      libprometheus-cpp-core1.0 \
  && rm -rf /var/lib/apt/lists/*
 
 RUN groupadd --system --gid 10001 meshae \
@@ -57,10 +58,13 @@ USER meshae
 WORKDIR /var/lib/meshae
 VOLUME /var/lib/meshae/models
 EXPOSE 50051
+# Prometheus metrics, when the server is given --metrics-listen 0.0.0.0:9090 (deploy/kubernetes does).
+EXPOSE 9090
 
-# Exit 0 only when the health service reports SERVING (the store is loaded).
+# Exit 0 only when the server takes calls (the store is loaded, not draining); a model whose newest version was
+# refused shows in a plain `meshae health`, not here.
 HEALTHCHECK --interval=15s --timeout=5s --start-period=20s --retries=3 \
-  CMD ["meshae", "--server", "127.0.0.1:50051", "--deadline-seconds", "3", "health"]
+  CMD ["meshae", "--server", "127.0.0.1:50051", "--deadline-seconds", "3", "health", "--service", "meshae.v1.Meshae"]
 
 # SIGTERM drains in-flight calls (--shutdown-grace-seconds) and exits 0. Extra `docker run` arguments are
 # appended as further server flags (e.g. --workers 4 --token-file /run/secrets/meshae-token).

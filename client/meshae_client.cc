@@ -305,11 +305,22 @@ class Client::Impl {
     return Exhausted(last, attempts);
   }
 
-  absl::StatusOr<bool> Health() {
+  absl::StatusOr<bool> Health(const std::string& service) {
+    if (service.size() > 1024) return absl::InvalidArgumentError("health service name is over 1024 bytes");
+    // HealthCheckRequest{service}: field 1, length-delimited (tag 0x0a, varint length, bytes); "" is zero bytes.
+    std::string encoded;
+    if (!service.empty()) {
+      encoded.push_back('\x0a');
+      for (size_t n = service.size(); ; n >>= 7) {
+        encoded.push_back(static_cast<char>((n & 0x7f) | (n >= 0x80 ? 0x80 : 0)));
+        if (n < 0x80) break;
+      }
+      encoded += service;
+    }
     bool serving = false;
     absl::Status status = Unary(options_.deadline, [&](grpc::ClientContext* ctx) {
-      grpc::Slice empty("");  // HealthCheckRequest{service: ""} serialises to zero bytes
-      grpc::ByteBuffer request(&empty, 1);
+      grpc::Slice slice(encoded);
+      grpc::ByteBuffer request(&slice, 1);
       grpc::ByteBuffer response;
       std::promise<grpc::Status> done;
       generic_.UnaryCall(ctx, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &request, &response,
@@ -695,7 +706,7 @@ Client::Client(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Client::~Client() = default;
 const ClientOptions& Client::options() const { return impl_->options(); }
 
-absl::StatusOr<bool> Client::Health() { return impl_->Health(); }
+absl::StatusOr<bool> Client::Health(const std::string& service) { return impl_->Health(service); }
 
 absl::StatusOr<EncodeResult> Client::Encode(const TriMesh& mesh, const std::string& model, int64_t version,
                                             const std::string& template_category) {

@@ -244,8 +244,10 @@ class Client {
 
   const ClientOptions& options() const;
 
-  // grpc.health.v1.Health/Check for the whole server (service ""): true when SERVING.
-  absl::StatusOr<bool> Health();
+  // grpc.health.v1.Health/Check: true when SERVING. Service "": the whole server, every model included;
+  // "meshae.v1.Meshae": whether it takes calls; "meshae.v1.Meshae/<model>": one model. NotFound for a name the
+  // server does not know.
+  absl::StatusOr<bool> Health(const std::string& service = "");
 
   // version 0: the newest. template_category empty: the best matching template.
   absl::StatusOr<EncodeResult> Encode(const TriMesh& mesh, const std::string& model, int64_t version = 0,

@@ -13,6 +13,8 @@ find_package(PNG REQUIRED)
 # ships no protobuf CMake config), which also provides protobuf_generate.
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
+# The server's Prometheus metrics endpoint (server/metrics.h): the exposition format and its HTTP server.
+find_package(prometheus-cpp CONFIG REQUIRED)
 # LibTorch (libtorch-dev): DiffusionNet and the autoencoder (core/nn, core/model's autoencoder). Wrapped in one
 # interface target so that only the libraries that need it pay for its headers and flags.
 find_package(Torch CONFIG REQUIRED)

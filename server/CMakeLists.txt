@@ -7,7 +7,8 @@ add_library(meshae::server ALIAS meshae_server_lib)
 target_include_directories(meshae_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_options(meshae_server_lib PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_link_libraries(meshae_server_lib PUBLIC meshae::service meshae::proto meshae::wire gRPC::grpc++ gRPC::grpc++_reflection
-                                               spdlog::spdlog CLI11::CLI11 nlohmann_json::nlohmann_json)
+                                               spdlog::spdlog CLI11::CLI11 nlohmann_json::nlohmann_json
+                                        PRIVATE prometheus-cpp::core)
 
 add_executable(meshae-server main.cc)
 target_compile_options(meshae-server PRIVATE -Wall -Wextra -Wno-unused-parameter)

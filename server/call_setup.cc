@@ -30,11 +30,13 @@ double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-CallLog::CallLog(std::string method, grpc::CallbackServerContext* context)
-    : id_(NewRequestId()), method_(std::move(method)), peer_(context->peer()) {}
+CallLog::CallLog(std::string method, grpc::CallbackServerContext* context, const CallObserver* observer)
+    : id_(NewRequestId()), method_(std::move(method)), peer_(context->peer()), observer_(observer) {}
 
 void CallLog::Log(const absl::Status& status) const {
-  const double ms = SecondsSince(start_) * 1000.0;
+  const double seconds = SecondsSince(start_);
+  if (observer_ != nullptr) observer_->CallEnded(method_, status.code(), seconds);
+  const double ms = seconds * 1000.0;
   if (status.ok()) {
     spdlog::info("[{}] {} peer={} code=OK {:.1f} ms", id_, method_, peer_, ms);
   } else {
@@ -87,7 +89,7 @@ bool SubmitToPool(WorkerPool& pool, std::function<void()> run, std::function<voi
 grpc::ServerUnaryReactor* AnswerUnary(const CallSetup& setup, const char* method,
                                       grpc::CallbackServerContext* context, RunOn where, const RequestCheck& check,
                                       UnaryWork work, int cost) {
-  auto log = std::make_shared<CallLog>(method, context);
+  auto log = std::make_shared<CallLog>(method, context, setup.observer);
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   auto finish = [reactor, log](const absl::Status& status) {
     log->Log(status);

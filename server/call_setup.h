@@ -22,10 +22,18 @@ namespace meshae::server {
 using Clock = std::chrono::steady_clock;
 double SecondsSince(Clock::time_point start);
 
-// Per-call bookkeeping (request id, method, peer, start time) and the one log line at the end.
+// Told of the end of every call (the metrics, server/metrics.h). Thread-safe.
+class CallObserver {
+ public:
+  virtual ~CallObserver() = default;
+  virtual void CallEnded(const std::string& method, absl::StatusCode code, double seconds) const = 0;
+};
+
+// Per-call bookkeeping (request id, method, peer, start time) and the one log line at the end, also told to the
+// observer when there is one.
 class CallLog {
  public:
-  CallLog(std::string method, grpc::CallbackServerContext* context);
+  CallLog(std::string method, grpc::CallbackServerContext* context, const CallObserver* observer = nullptr);
   void Log(const absl::Status& status) const;
   const std::string& id() const { return id_; }
 
@@ -33,6 +41,7 @@ class CallLog {
   std::string id_;
   std::string method_;
   std::string peer_;
+  const CallObserver* observer_;
   Clock::time_point start_ = Clock::now();
 };
 
@@ -42,10 +51,11 @@ CancelCheck MakeCancelCheck(grpc::CallbackServerContext* context);
 absl::Status BusyError(const WorkerPool& pool);  // ResourceExhausted "server busy: N requests queued"
 absl::Status ShuttingDownError();                // Unavailable
 
-// What the handlers share: the auth and the pool.
+// What the handlers share: the auth, the pool and the observer of calls (optional).
 struct CallSetup {
   const BearerAuth* auth = nullptr;
   WorkerPool* pool = nullptr;
+  const CallObserver* observer = nullptr;
 };
 
 enum class RunOn {

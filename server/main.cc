@@ -48,6 +48,7 @@
 #include "server/auth.h"
 #include "server/health_reporter.h"
 #include "server/meshae_service.h"
+#include "server/metrics.h"
 #include "server/server_config.h"
 #include "server/upload_area.h"
 #include "server/worker_pool.h"
@@ -296,7 +297,18 @@ int Run(const ServerConfig& config) {
   ms::WorkerPool pool(workers, config.queue < 0 ? 2 * workers : config.queue);
   // Train's own work (dataset lookup, upload writing) on one thread, queued like the jobs it starts.
   ms::WorkerPool training_pool(1, meshae::TrainingJobsOptions{}.max_queued);
+  std::unique_ptr<ms::ServerMetrics> metrics;
+  if (!config.metrics_listen.empty()) {
+    absl::StatusOr<std::unique_ptr<ms::ServerMetrics>> started = ms::ServerMetrics::Start(
+        config.metrics_listen, {&pool, &training_pool, &cache, store->get(), &jobs});
+    if (!started.ok()) return Fail("--metrics-listen", started.status());
+    metrics = *std::move(started);
+    const std::string metrics_host = config.metrics_listen.substr(0, config.metrics_listen.rfind(':'));
+    std::printf("meshae-server metrics on %s:%d\n", metrics_host.c_str(), metrics->port());
+    spdlog::info("metrics: http://{}:{}/metrics", metrics_host, metrics->port());
+  }
   ms::MeshaeServiceOptions service_options;
+  service_options.observer = metrics.get();
   service_options.convert.max_code_entries = latent_options.max_code_entries;
   service_options.data_root = config.data_root;
   service_options.upload_root = (*uploads)->directory();
@@ -380,6 +392,8 @@ int main(int argc, char** argv) {
                  "was trained in, float32 where this CPU only emulates bfloat16), float32 or bfloat16 (every model; "
                  "bfloat16 is ~2x faster on CPUs with AMX / AVX-512 BF16). A Train request chooses its own")
       ->check(CLI::IsMember({"model", "float32", "bfloat16"}));
+  app.add_option("--metrics-listen", config.metrics_listen,
+                 "HOST:PORT of the Prometheus metrics endpoint (GET /metrics; port 0: any free one); default none");
   app.add_option("--log-level", config.log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
   CLI11_PARSE(app, argc, argv);

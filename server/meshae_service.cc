@@ -14,8 +14,8 @@ MeshaeServiceImpl::MeshaeServiceImpl(LatentService* latent, TrainingJobs* jobs, 
         return std::move(options);
       }()),
       auth_(options_.token),
-      setup_{&auth_, pool},
-      training_setup_{&auth_, training_pool != nullptr ? training_pool : pool},
+      setup_{&auth_, pool, options_.observer},
+      training_setup_{&auth_, training_pool != nullptr ? training_pool : pool, options_.observer},
       watcher_slots_(options_.max_watchers) {}
 
 }  // namespace meshae::server

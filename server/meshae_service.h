@@ -29,6 +29,7 @@ struct MeshaeServiceOptions {
   int max_watchers = 64;      // concurrent WatchOperation streams (one thread each)
   int max_steps = 1000;       // Interpolate
   int max_combinations = 1000;
+  const CallObserver* observer = nullptr;  // told of every call's end (the metrics); must outlive the service
 };
 
 class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {

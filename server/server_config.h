@@ -27,6 +27,7 @@ struct ServerConfig {
   // the grace plus 15 s. Calls still running at the end of the grace are cancelled, and their work stops at its
   // next cancellation point, so this is only reached by work that has none (a factorisation, a disk write).
   double shutdown_limit_seconds = -1;
+  std::string metrics_listen;         // HOST:PORT of the Prometheus /metrics endpoint; empty: none
   std::string log_level = "info";
   int max_watchers = 64;
   int torch_threads = 0;              // LibTorch + BLAS threads; 0: max(1, hardware concurrency / workers)

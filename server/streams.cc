@@ -141,7 +141,7 @@ class WatchStream final : public grpc::ServerWriteReactor<pb::Operation> {
 grpc::ServerWriteReactor<pb::DecodedItem>* AnswerItemStream(const CallSetup& setup, const char* method,
                                                            grpc::CallbackServerContext* context,
                                                            const RequestCheck& check, ItemCompute compute) {
-  auto* stream = new ItemStream(std::make_shared<CallLog>(method, context));
+  auto* stream = new ItemStream(std::make_shared<CallLog>(method, context, setup.observer));
   if (absl::Status admitted = Admit(setup, context, check); !admitted.ok()) {
     stream->FinishWith(admitted);
     return stream;
@@ -183,7 +183,8 @@ void WatcherSlots::Release() {
 
 grpc::ServerWriteReactor<pb::Operation>* AnswerWatch(const CallSetup& setup, grpc::CallbackServerContext* context,
                                                     const std::string& id, TrainingJobs* jobs, WatcherSlots* slots) {
-  auto* stream = new WatchStream(std::make_shared<CallLog>("WatchOperation", context), id, jobs, slots);
+  auto* stream =
+      new WatchStream(std::make_shared<CallLog>("WatchOperation", context, setup.observer), id, jobs, slots);
   const absl::Status admitted = Admit(setup, context, [&]() -> absl::Status {
     if (id.empty()) return absl::InvalidArgumentError("id is empty");
     if (absl::Status known = jobs->Get(id).status(); !known.ok()) return known;

@@ -156,8 +156,9 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
                   "this long, with backoff; 0: give up at once")
       ->check(CLI::NonNegativeNumber);
   cmd->callback([&global, &exit_code, args] {
-    if (args->request.local_dataset_dir.empty() && args->request.server_dataset.empty()) {
-      std::fprintf(stderr, "train: one of --dataset or --server-dataset is required\n");
+    if (args->request.local_dataset_dir.empty() && args->request.server_dataset.empty() &&
+        args->request.resume_operation.empty()) {
+      std::fprintf(stderr, "train: one of --dataset, --server-dataset or --resume is required\n");
       exit_code = 2;
       return;
     }

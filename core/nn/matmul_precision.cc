@@ -36,7 +36,13 @@ absl::StatusOr<MatmulPrecision> ParseMatmulPrecision(std::string_view name) {
 bool CpuHasNativeBFloat16() {
 #if defined(__x86_64__) && defined(__GNUC__)
   __builtin_cpu_init();
+#if defined(__clang__)
+  // clang (14, the fuzz build's) refuses "amx-bf16" here at compile time; every CPU with AMX-BF16 so far also has
+  // AVX512-BF16.
+  return __builtin_cpu_supports("avx512bf16");
+#else
   return __builtin_cpu_supports("avx512bf16") || __builtin_cpu_supports("amx-bf16");
+#endif
 #else
   return false;
 #endif

@@ -191,6 +191,14 @@ absl::StatusOr<OperationStatus> TrainingJobs::Get(const std::string& id) const {
   return absl::NotFoundError(absl::StrCat("no operation ", Quoted(id)));
 }
 
+std::vector<OperationStatus> TrainingJobs::Snapshot() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<OperationStatus> out;
+  out.reserve(jobs_.size());
+  for (const auto& [id, job] : jobs_) out.push_back(job->status);
+  return out;
+}
+
 absl::StatusOr<OperationStatus> TrainingJobs::Cancel(const std::string& id) {
   std::shared_ptr<Job> job;
   {

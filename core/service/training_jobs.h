@@ -84,6 +84,10 @@ class TrainingJobs {
   // dataset_dir). NotFound for an unknown id; FailedPrecondition when it is not interrupted or there are no records.
   absl::StatusOr<OperationRecord> Resumable(const std::string& id);
 
+  // The status of every operation this process holds in memory (pending, running, and the recently ended), for
+  // the metrics.
+  std::vector<OperationStatus> Snapshot() const;
+
   // What the records directory held at start: the operations found interrupted (empty without records).
   const std::vector<OperationRecord>& recovered() const { return recovered_; }
 

@@ -25,8 +25,14 @@ spec:
     metadata:
       labels:
         app.kubernetes.io/name: meshae
+      annotations:
+        # Prometheus' kubernetes_sd pod role (the common relabelling convention) scrapes the metrics port; with the
+        # Prometheus Operator, a PodMonitor on the port named "metrics" does the same.
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9090"
+        prometheus.io/path: /metrics
     spec:
-      # Longer than --shutdown-grace-seconds (20) plus the time a running Encode needs to finish.
+      # Longer than --shutdown-limit-seconds (the grace, 20, + 15): the server exits by then whatever runs.
       terminationGracePeriodSeconds: 45
       securityContext:
         runAsNonRoot: true
@@ -48,12 +54,16 @@ spec:
             - --max-message-bytes=$(MESHAE_MAX_MESSAGE_BYTES)
             - --rescan-seconds=$(MESHAE_RESCAN_SECONDS)
             - --shutdown-grace-seconds=$(MESHAE_SHUTDOWN_GRACE_SECONDS)
+            - --metrics-listen=0.0.0.0:9090
             - --log-level=$(MESHAE_LOG_LEVEL)
             # Bearer token (secret-token.yaml); also uncomment the volume and its mount below:
             # - --token-file=/etc/meshae/token/token
           ports:
             - name: grpc
               containerPort: 50051
+              protocol: TCP
+            - name: metrics        # GET /metrics, Prometheus text format (docs/design.md section 9.6)
+              containerPort: 9090
               protocol: TCP
           startupProbe:            # loading a large store can take a while; liveness waits for it
             grpc:

@@ -39,7 +39,7 @@ add_custom_command(
 add_custom_target(integration_stubs ALL DEPENDS ${stubs})
 
 foreach(script test_cli_flow test_bad_requests test_python_client test_concurrency test_store_reload test_tls
-               test_autoencoder)
+               test_autoencoder test_long_work)
   add_test(NAME integration.${script}
            COMMAND ${MESHAE_INTEGRATION_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${script}.py)
   set_tests_properties(integration.${script} PROPERTIES
@@ -49,3 +49,12 @@ foreach(script test_cli_flow test_bad_requests test_python_client test_concurren
     RESOURCE_LOCK meshae_integration
     ENVIRONMENT "MESHAE_SERVER=$<TARGET_FILE:meshae-server>;MESHAE_CLI=$<TARGET_FILE:meshae>;MESHAE_LAB=$<TARGET_FILE:meshae-lab>;MESHAE_PY_STUBS=${stubs_dir};PYTHONDONTWRITEBYTECODE=1")
 endforeach()
+
+# Opt-in (excluded by scripts/test, run by scripts/soak or ctest -L soak): minutes of mixed load with a publish and
+# a restart in the middle; MESHAE_SOAK_SECONDS sets its length (default 180).
+add_test(NAME soak.mixed_load COMMAND ${MESHAE_INTEGRATION_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/soak_mixed_load.py)
+set_tests_properties(soak.mixed_load PROPERTIES
+  LABELS "soak"
+  TIMEOUT 1800
+  RESOURCE_LOCK meshae_integration
+  ENVIRONMENT "MESHAE_SERVER=$<TARGET_FILE:meshae-server>;MESHAE_CLI=$<TARGET_FILE:meshae>;MESHAE_LAB=$<TARGET_FILE:meshae-lab>;MESHAE_PY_STUBS=${stubs_dir};PYTHONDONTWRITEBYTECODE=1")

@@ -3,8 +3,10 @@ gets RESOURCE_EXHAUSTED at once, nothing else, and the server survives healthy."
 
 import collections
 import os
+import re
 import threading
 import time
+import urllib.request
 
 import grpc
 
@@ -25,7 +27,8 @@ def main():
     store = os.path.join(tmp, "store")
     meshes = [harness.to_draco(os.path.join(shapes, n), tmp) for n in ("star_003.off", "worm_003.off")]
 
-    with harness.running_server(store, data_root=data_root, workers=2, queue=2) as server:
+    with harness.running_server(store, data_root=data_root, workers=2, queue=2,
+                                extra=["--metrics-listen", "127.0.0.1:0"]) as server:
         harness.train(server.stub(), "m")
         counts = collections.Counter()
         others = []
@@ -77,6 +80,37 @@ def main():
         r = server.stub().Encode(pb.EncodeRequest(model=pb.ModelRef(name="m"), mesh=pb.Mesh(draco=meshes[0])),
                                  timeout=120)
         check(r.code.rows == 10, "a normal Encode works after the load")
+
+        # The metrics endpoint, scraped as Prometheus would, counts exactly what the clients saw.
+        text = scrape_metrics(server)
+        def sample(line_start):
+            for line in text.splitlines():
+                if line.startswith(line_start):
+                    return float(line.rsplit(" ", 1)[1])
+            return 0.0
+        ok_count = sample('meshae_requests_total{code="OK",method="Encode"}')
+        busy_count = sample('meshae_requests_total{code="RESOURCE_EXHAUSTED",method="Encode"}')
+        print(f"metrics: Encode OK {ok_count:.0f}, RESOURCE_EXHAUSTED {busy_count:.0f}", flush=True)
+        check(ok_count == counts["OK"] + 1 and busy_count == counts["RESOURCE_EXHAUSTED"],
+              f"the metrics count the calls: OK {ok_count} (clients {counts['OK']} + 1 more), busy {busy_count} "
+              f"(clients {counts['RESOURCE_EXHAUSTED']})")
+        check(sample('meshae_request_duration_seconds_count{method="Encode"}') == ok_count + busy_count,
+              "every Encode is in the latency histogram")
+        check(sample('meshae_pool_workers{pool="latent"}') == 2 and sample('meshae_pool_capacity_units{pool="latent"}') == 2,
+              "the pool gauges describe the server's pool")
+        check(sample("meshae_operator_cache_misses_total") >= 2 and
+              sample('meshae_operator_cache_hits_total{tier="memory"}') > 0, "the operator cache is counted")
+        check(sample("meshae_store_models") == 1 and sample("meshae_store_refused_versions") == 0,
+              "the store gauges")
+        check(sample('meshae_training_operations{state="succeeded"}') == 1, "the training operation is counted")
+
+
+def scrape_metrics(server):
+    m = re.search(r"meshae-server metrics on (\S+):(\d+)", server.log())
+    check(m is not None, "the server printed its metrics address")
+    with urllib.request.urlopen(f"http://{m.group(1)}:{m.group(2)}/metrics", timeout=10) as r:
+        check(r.status == 200 and "text/plain" in r.headers.get("Content-Type", ""), "GET /metrics: 200, text")
+        return r.read().decode()
 
 
 if __name__ == "__main__":

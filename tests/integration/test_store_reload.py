@@ -197,6 +197,22 @@ def kill_during_train(store, data_root, star, when):
         r = s.Encode(pb.EncodeRequest(model=pb.ModelRef(name="m"), mesh=pb.Mesh(draco=star), template_category="star"),
                      timeout=120)
         check(r.code.model_version == 2, f"[{when}] Encode on the restarted server uses v2 ({r.code.model_version})")
+        # The killed Train is known to the restarted server, as interrupted, not NOT_FOUND like a mistyped id.
+        got = s.GetOperation(pb.GetOperationRequest(id=op.id), timeout=10)
+        check(got.state == pb.Operation.INTERRUPTED and got.done and got.model_name == "m",
+              f"[{when}] GetOperation {op.id} after the restart: INTERRUPTED ({pb.Operation.State.Name(got.state)})")
+        check(f"resume_operation {op.id}" in got.error_message,
+              f"[{when}] its error says how to resume it ({got.error_message!r})")
+        if when == "late":
+            # Resumed with the CLI: the same operation, its own request, to a published version.
+            p = server.cli("train", "--resume", op.id, "--wait", timeout=300)
+            done = s.GetOperation(pb.GetOperationRequest(id=op.id), timeout=10)
+            check(done.state == pb.Operation.SUCCEEDED and done.resumptions == 1 and
+                  done.result.version > max(before_versions),
+                  f"[{when}] meshae train --resume {op.id}: SUCCEEDED as version {done.result.version} "
+                  f"after {done.resumptions} resumption ({p.stdout.strip()})")
+            check(served_versions(s, "m") == before_versions + [done.result.version],
+                  f"[{when}] the resumed operation's version is served")
 
 if __name__ == "__main__":
     harness.run_main(main)
