@@ -97,6 +97,8 @@ class Load:
             except grpc.RpcError as e:
                 code, details = e.code(), e.details()
             seconds = time.monotonic() - t0
+            if code in (grpc.StatusCode.RESOURCE_EXHAUSTED, grpc.StatusCode.UNAVAILABLE):
+                time.sleep(random.uniform(0.02, 0.08))  # as a client should: the server asked it to wait
             with self.lock:
                 self.counts[(name, code.name)] += 1
                 if name == "encode" and code == grpc.StatusCode.OK:

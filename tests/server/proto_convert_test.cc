@@ -137,6 +137,18 @@ TEST(ProtoConvertTest, Operation) {
   EXPECT_EQ(op.result().name(), "m");
   EXPECT_EQ(op.result().version(), 4);
   EXPECT_EQ(op.error_code(), 0);
+
+  status.state = OperationState::kInterrupted;
+  status.error = absl::AbortedError("interrupted in stage training");
+  status.resumptions = 2;
+  op.Clear();
+  OperationToProto(status, &op);
+  EXPECT_EQ(op.state(), pb::Operation::INTERRUPTED);
+  EXPECT_TRUE(op.done());
+  EXPECT_EQ(op.error_code(), 10);  // ABORTED
+  EXPECT_EQ(op.error_message(), "interrupted in stage training");
+  EXPECT_EQ(op.resumptions(), 2);
+  EXPECT_FALSE(op.has_result());
 }
 
 TEST(ProtoConvertTest, OperationCarriesTrainingProgress) {

@@ -251,6 +251,26 @@ TEST_F(HandlersTest, RequestChecksAnswerInvalidArgumentNamingTheProblem) {
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(s.error_message().find("augment_scale"), std::string::npos) << s.error_message();
 
+  // A resumption takes the operation's own request: nothing else may be asked for, and the id must be one.
+  pb::TrainRequest resume;
+  resume.set_resume_operation("op-20261224T100000-0000abcd");
+  resume.set_server_dataset("synth");
+  s = stub_->Train(Context().get(), resume, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("leave data unset"), std::string::npos) << s.error_message();
+  resume.clear_server_dataset();
+  resume.set_k1(12);
+  s = stub_->Train(Context().get(), resume, &op);
+  EXPECT_NE(s.error_message().find("leave k1 unset"), std::string::npos) << s.error_message();
+  resume.clear_k1();
+  resume.set_resume_operation("../etc");
+  s = stub_->Train(Context().get(), resume, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("resume_operation"), std::string::npos) << s.error_message();
+  resume.set_resume_operation("op-20261224T100000-0000abcd");  // this server keeps no records
+  s = stub_->Train(Context().get(), resume, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << s.error_message();
+
   pb::InterpolateRequest interpolate;
   interpolate.mutable_a()->mutable_mesh()->set_draco("x");
   interpolate.mutable_b()->mutable_mesh()->set_draco("x");
