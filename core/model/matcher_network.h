@@ -1,0 +1,68 @@
+// The learned matcher's network and its unsupervised loss (docs/design.md section 8, the paper's stage 1): a
+// DiffusionNet turns an intrinsic per-vertex input (WKS, so inputs need no common orientation) into features F_i;
+// their coefficients in the first k eigenfunctions, A_i = Phi_i^T M_i F_i, give the functional maps of every
+// ordered pair of a set of shapes through the differentiable layer (core/nn/functional_map_layer.h), and the loss
+// asks those maps to be bijective and orthogonal. One forward pass per shape serves all of its pairs.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "absl/status/statusor.h"
+#include "core/nn/diffusion_net.h"
+#include "core/nn/operator_tensors.h"
+#include "core/spectral/mesh_operators.h"
+
+namespace meshae {
+
+struct MatcherConfig {
+  int k = 50;               // eigenfunctions of the functional maps (the paper says 30, its authors' code 50)
+  int k_eig = 128;          // eigenpairs DiffusionNet diffuses with
+  int wks_energies = 128;   // input channels
+  int width = 128;          // DiffusionNet C
+  int blocks = 4;           // DiffusionNet N
+  int features = 128;       // output features (128-256)
+  bool dropout = true;      // in training only
+  double dropout_probability = 0.5;
+  double mu = 100;          // resolvent term of the functional-map solve
+  uint64_t seed = 0;
+};
+
+// InvalidArgument naming the first field out of range.
+absl::Status CheckMatcherConfig(const MatcherConfig& config);
+
+// What the network needs of one shape, computed once (its operators' tensors, its WKS, the projection onto the
+// first k eigenfunctions and their eigenvalues).
+struct MatcherShape {
+  nn::OperatorTensors ops;
+  torch::Tensor input;       // #V by wks_energies, float
+  torch::Tensor projection;  // k by #V: Phi_k^T M
+  torch::Tensor evals;       // k, float
+};
+
+// InvalidArgument when the operators have fewer than max(k, k_eig) eigenpairs or no gradients.
+absl::StatusOr<MatcherShape> PrepareMatcherShape(const MeshOperators& ops, const MatcherConfig& config);
+
+class MatcherNetworkImpl : public torch::nn::Module {
+ public:
+  explicit MatcherNetworkImpl(const MatcherConfig& config);
+  // #V by features.
+  torch::Tensor forward(const MatcherShape& shape);
+  // A = Phi_k^T M F: k by features.
+  torch::Tensor SpectralCoefficients(const MatcherShape& shape);
+  const MatcherConfig& config() const { return config_; }
+
+  nn::DiffusionNet network{nullptr};
+
+ private:
+  MatcherConfig config_;
+};
+TORCH_MODULE(MatcherNetwork);
+
+// The stage-1 loss over every ordered pair of `shapes` (at least 2): for each unordered pair, C_ij and C_ji from
+// the layer and FunctionalMapPairLoss of the two, averaged over the pairs. One forward pass per shape.
+torch::Tensor MatcherLoss(MatcherNetwork& network, const std::vector<const MatcherShape*>& shapes);
+
+}  // namespace meshae
