@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
+#include "core/mesh/normalization.h"
 #include "core/mesh/primitives.h"
 #include "core/nn/functional_map_layer.h"
 #include "tests/core/spectral/test_shapes.h"
@@ -92,6 +95,39 @@ TEST(MatcherNetworkTest, AFewStepsWithoutLabelsLowerTheLoss) {
   }
   EXPECT_TRUE(std::isfinite(last));
   EXPECT_LT(last, 0.85 * first) << "first " << first << ", last " << last;
+}
+
+// An exploration, not a check (docs/results.md, "Stage 1"): how far 400 unlabelled Adam steps take the loss of a
+// pair, with mu 100 or 1, in file coordinates or area-normalised. Run with --gtest_also_run_disabled_tests.
+TEST(MatcherNetworkTest, DISABLED_FeatureScaleExploration) {
+  for (const double mu : {100.0, 1.0}) {
+    for (const bool unit_area : {false, true}) {
+      MatcherConfig config = TinyConfig();
+      config.width = 32;
+      config.blocks = 2;
+      config.features = 32;
+      config.mu = mu;
+      const auto prepare = [&](TriMesh mesh) {
+        if (unit_area) (void)NormalizeArea(mesh);
+        return Prepare(mesh, config);
+      };
+      const MatcherShape a = prepare(testing::MakeLumpyEllipsoid(3));
+      const MatcherShape b = prepare(Bent(2));
+      MatcherNetwork network(config);
+      network->train();
+      torch::optim::Adam adam(network->parameters(), torch::optim::AdamOptions(1e-3));
+      double first = 0, last = 0;
+      for (int step = 0; step < 400; ++step) {
+        adam.zero_grad();
+        const torch::Tensor loss = MatcherLoss(network, {&a, &b});
+        loss.backward();
+        adam.step();
+        if (step == 0) first = loss.item<double>();
+        last = loss.item<double>();
+      }
+      std::printf("mu %g, %s: loss %.3f -> %.3f\n", mu, unit_area ? "unit area" : "file coordinates", first, last);
+    }
+  }
 }
 
 }  // namespace
