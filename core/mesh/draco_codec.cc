@@ -348,6 +348,11 @@ absl::StatusOr<TriMesh> ToTriMesh(const draco::Mesh& in, const MeshLimits& limit
     return absl::InvalidArgumentError(
         absl::StrCat("decoded Draco positions have ", position->num_components(), " components, not 3"));
   }
+  // A coordinate is never a bool, and Draco converts a bool value by loading its byte as a bool, which is undefined
+  // for any byte but 0 and 1: a stream can hold others (found by fuzz/draco_reader_fuzz).
+  if (position->data_type() == draco::DT_BOOL) {
+    return absl::InvalidArgumentError("decoded Draco positions are of type bool, not numbers");
+  }
   // The point-to-value map comes from the stream; Draco reads through it unchecked.
   if (!position->is_mapping_identity() && static_cast<int64_t>(position->indices_map_size()) < nv) {
     return absl::InvalidArgumentError(absl::StrCat("decoded Draco positions map ", position->indices_map_size(),
@@ -401,13 +406,18 @@ absl::StatusOr<std::string> EncodeDraco(const TriMesh& mesh, const DracoEncodeOp
         absl::StrCat("compression_level must be in 0..10, got ", options.compression_level));
   }
   MESHAE_RETURN_IF_ERROR(ValidateMesh(mesh, ValidationPolicy::Lenient()));
-  // Draco stores positions as float; a finite double beyond float's range would turn into an infinity.
-  const double float_max = std::numeric_limits<float>::max();
+  // Draco stores positions as float and quantises them over their bounding box in float arithmetic: the box's side
+  // (max - min) and, when decoding, min + quantised value * step. Near float's limit either overflows: a side
+  // beyond float's range crashed Draco 1.5.5's encoder, a side within rounding of it decoded to infinities (both
+  // found by fuzz/draco_reader_fuzz). Coordinates within a quarter of float's range keep the side within half of it
+  // and every decoded value within three quarters.
+  const double max_coordinate = std::numeric_limits<float>::max() / 4;
   for (int64_t v = 0; v < mesh.num_vertices(); ++v) {
     for (int c = 0; c < 3; ++c) {
-      if (std::abs(mesh.V(v, c)) > float_max) {
-        return absl::InvalidArgumentError(absl::StrCat("vertex ", v, " coordinate ", c, " = ", mesh.V(v, c),
-                                                       " does not fit in a float, as Draco stores positions"));
+      if (std::abs(mesh.V(v, c)) > max_coordinate) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("vertex ", v, " coordinate ", c, " = ", mesh.V(v, c), " is beyond ", max_coordinate,
+                         " (a quarter of float's range), which Draco's float quantisation cannot hold"));
       }
     }
   }

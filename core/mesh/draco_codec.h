@@ -40,8 +40,9 @@ struct DracoEncodeOptions {
 double DracoQuantizationErrorBound(const TriMesh& mesh, int position_quantization_bits);
 
 // Positions only. Refuses meshes ValidateMesh finds always-fatal issues in (default limits included) and
-// coordinates beyond float range. Level 0 (sequential) keeps vertices and faces in order; edgebreaker (levels 1-10)
-// reorders both, drops unreferenced vertices and faces with a repeated vertex, and splits non-manifold vertices.
+// coordinates beyond a quarter of float's range, about 8.5e37 (draco_codec.cc says why). Level 0 (sequential) keeps
+// vertices and faces in order; edgebreaker (levels 1-10) reorders both, drops unreferenced vertices and faces with a
+// repeated vertex, and splits non-manifold vertices.
 absl::StatusOr<std::string> EncodeDraco(const TriMesh& mesh, const DracoEncodeOptions& options = {});
 
 struct DracoDecodeOptions {

@@ -204,6 +204,33 @@ TEST(DracoCodecTest, RefusesMeshesWithFatalIssues) {
   EXPECT_THAT(status.message(), HasSubstr("vertex 7"));
 }
 
+// Coordinates that fit in a float but not in Draco's float arithmetic over their bounding box (found by
+// fuzz/draco_reader_fuzz): a side beyond float's range crashed Draco 1.5.5's encoder, and a side within rounding of
+// it (-FLT_MAX to 1) decoded to infinities. A quarter of float's range is the limit.
+TEST(DracoCodecTest, RefusesCoordinatesBeyondAQuarterOfFloatRange) {
+  const double float_max = std::numeric_limits<float>::max();
+  for (const auto& [low, high] : {std::pair{-3e38, 3e38}, std::pair{-float_max, 1.0}}) {
+    TriMesh mesh = MakeIcosphere(1);
+    mesh.V(2, 2) = low;
+    mesh.V(9, 2) = high;
+    for (int level : {0, 7}) {
+      const absl::Status status = EncodeDraco(mesh, {14, level}).status();
+      EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument) << low << " " << level;
+      EXPECT_THAT(status.message(), HasSubstr("vertex 2 coordinate 2")) << low << " " << level;
+    }
+  }
+  TriMesh mesh = MakeIcosphere(1);
+  mesh.V(2, 2) = -float_max / 4;
+  mesh.V(9, 2) = float_max / 4;
+  for (int bits : {1, 14, 24}) {
+    for (int level : {0, 7, 10}) {
+      const absl::StatusOr<std::string> encoded = EncodeDraco(mesh, {bits, level});
+      ASSERT_TRUE(encoded.ok()) << encoded.status();
+      EXPECT_TRUE(DecodeDraco(*encoded).ok()) << bits << " " << level;
+    }
+  }
+}
+
 TEST(DracoCodecTest, ByteCap) {
   const std::string bytes = EncodeDraco(MakeIcosphere(2)).value();
   DracoDecodeOptions options;

@@ -127,6 +127,21 @@ std::string SequentialCounts(uint32_t faces, uint32_t points, uint8_t method) {
   return Header(kSequential) + Varint(faces) + Varint(points) + static_cast<char>(method) + std::string(64, '\0');
 }
 
+// A valid triangle whose positions Draco stores as bool, one of them the byte 3: Draco's conversion to double loads
+// it as a bool, which is undefined for any byte but 0 and 1 (found by fuzz/draco_reader_fuzz under UBSan).
+std::string BoolPositions() {
+  draco::Mesh mesh;
+  mesh.set_num_points(3);
+  draco::GeometryAttribute position;
+  position.Init(draco::GeometryAttribute::POSITION, nullptr, 3, draco::DT_BOOL, false, 3, 0);
+  draco::PointAttribute* values = mesh.attribute(mesh.AddAttribute(position, true, 3));
+  const uint8_t xyz[3][3] = {{0, 0, 0}, {3, 0, 0}, {0, 1, 0}};
+  for (uint32_t v = 0; v < 3; ++v) values->SetAttributeValue(draco::AttributeValueIndex(v), xyz[v]);
+  mesh.SetNumFaces(1);
+  mesh.SetFace(draco::FaceIndex(0), {draco::PointIndex(0), draco::PointIndex(1), draco::PointIndex(2)});
+  return draco_test::EncodeWithDraco(mesh, {kSequential, 0, false});
+}
+
 // The crafted entries, each aimed at one check; the named tests below assert which status each gets.
 std::vector<Entry> CraftedEntries() {
   const std::string sequential_float = Stream(MakeGrid(4, 3), {kSequential, 0, false});
@@ -164,6 +179,7 @@ std::vector<Entry> CraftedEntries() {
       {"attribute_bomb_integer", AttributeBomb(600'000, 1, 255, draco::SEQUENTIAL_ATTRIBUTE_ENCODER_INTEGER)},
       {"attribute_bomb_raw", AttributeBomb(600'000, 1, 255, draco::SEQUENTIAL_ATTRIBUTE_ENCODER_GENERIC)},
       {"attribute_bomb_many", AttributeBomb(1000, 200, 3, draco::SEQUENTIAL_ATTRIBUTE_ENCODER_QUANTIZATION)},
+      {"bool_positions", BoolPositions()},
   };
 }
 
@@ -259,6 +275,8 @@ TEST(DracoHostileCorpusTest, CraftedEntriesGetTheirStatus) {
   EXPECT_EQ(code_of("attribute_bomb_integer").code(), absl::StatusCode::kResourceExhausted);
   EXPECT_THAT(code_of("attribute_bomb_raw").message(), HasSubstr("raw attribute values"));
   EXPECT_THAT(code_of("attribute_bomb_many").message(), HasSubstr("200 attributes"));
+  EXPECT_EQ(code_of("bool_positions").code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(code_of("bool_positions").message(), HasSubstr("type bool"));
   // Within every cap, so it reaches Draco, which allocates its decoding structures (how much: docs/benchmarks.md,
   // "Figures recorded from earlier measurements") and then fails on the missing data.
   EXPECT_EQ(code_of("edgebreaker_at_caps").code(), absl::StatusCode::kInvalidArgument);
