@@ -1,0 +1,16 @@
+// Fuzz target: Wavefront OBJ files (core/mesh/format_obj.cc), through DecodeMesh as ReadMesh reads a .obj file, then
+// the OBJ round trip (fuzz/mesh_round_trip.h).
+#include <cstddef>
+#include <cstdint>
+
+#include "fuzz/mesh_round_trip.h"
+
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  meshae::fuzz::QuietLogs();
+  return 0;
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  meshae::fuzz::FuzzMeshFormat(data, size, meshae::MeshFormat::kObj);
+  return 0;
+}
