@@ -19,6 +19,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/common/file_util.h"
+#include "core/common/json_depth.h"
 #include "core/common/quoted.h"
 #include "core/common/status_macros.h"
 #include "core/common/utc_time.h"
@@ -89,11 +90,13 @@ Json RecordToJson(const OperationRecord& r) {
 }
 
 absl::StatusOr<OperationRecord> RecordFromJson(const Json& j, const std::string& path) {
-  if (!j.is_object() || j.value("format", std::string()) != kFormat) {
+  // Compared as JSON values, so a field of the wrong type is a refusal, not an exception.
+  if (!j.is_object() || !j.contains("format") || j.at("format") != Json(kFormat)) {
     return absl::DataLossError(absl::StrCat(path, " is not an operation record"));
   }
-  if (j.value("format_version", 0) != kFormatVersion) {
-    return absl::DataLossError(absl::StrCat(path, ": format_version ", Quoted(j.value("format_version", Json()).dump()),
+  if (!j.contains("format_version") || j.at("format_version") != Json(kFormatVersion)) {
+    return absl::DataLossError(absl::StrCat(path, ": format_version ",
+                                            Quoted(j.contains("format_version") ? j.at("format_version").dump() : "-"),
                                             ", this build reads ", kFormatVersion));
   }
   OperationRecord r;
@@ -228,6 +231,7 @@ absl::StatusOr<OperationRecord> OperationRecords::ReadFile(const std::string& id
     }
     return text.status();
   }
+  if (absl::Status deep = CheckJsonDepth(*text, path.c_str()); !deep.ok()) return absl::DataLossError(deep.message());
   const Json j = Json::parse(*text, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded()) return absl::DataLossError(absl::StrCat(path, " is not valid JSON"));
   MESHAE_ASSIGN_OR_RETURN(OperationRecord record, RecordFromJson(j, path));

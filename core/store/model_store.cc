@@ -21,6 +21,7 @@
 #include "absl/strings/str_split.h"
 #include "core/common/content_hash.h"
 #include "core/common/file_util.h"
+#include "core/common/json_depth.h"
 #include "core/common/quoted.h"
 #include "core/common/status_macros.h"
 #include "core/common/utc_time.h"
@@ -454,6 +455,7 @@ absl::StatusOr<ModelManifest> ReadAndVerifyModelDirectory(const std::string& dir
   const std::string manifest_path = JoinPath(dir, kManifestFile);
   absl::StatusOr<std::string> text = ReadFileToString(manifest_path, options.max_manifest_bytes);
   if (!text.ok()) return Annotate(text.status(), manifest_path);
+  MESHAE_RETURN_IF_ERROR(CheckJsonDepth(*text, manifest_path.c_str()));
   const Json j = Json::parse(*text, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded()) return absl::InvalidArgumentError(absl::StrCat(manifest_path, " is not valid JSON"));
   absl::StatusOr<ModelManifest> manifest = ManifestFromJson(j);

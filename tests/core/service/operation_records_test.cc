@@ -163,5 +163,23 @@ TEST(OperationRecordsTest, RecoverReportsTheInterruptedAndKeepsTheNewestEnded) {
   EXPECT_TRUE(records->Read(ended[3]).ok());
 }
 
+TEST(OperationRecordsTest, DamagedRecordsAreRefusedNotThrown) {
+  testing::ScratchDir scratch("operation_records_test");
+  const std::string dir = scratch.Sub("ops");
+  auto records = Open(dir);
+  const std::vector<std::pair<std::string, std::string>> damaged = {
+      {OperationRecords::NewId(), R"({"format": 5, "format_version": 1})"},
+      {OperationRecords::NewId(), R"({"format": "meshae-operation", "format_version": "1"})"},
+      {OperationRecords::NewId(), R"({"format": "meshae-operation", "format_version": 1, "id": 3})"},
+      {OperationRecords::NewId(), "[" + std::string(100000, '[') + std::string(100001, ']')},
+  };
+  for (const auto& [id, text] : damaged) {
+    ASSERT_TRUE(WriteFileAtomically(dir + "/" + id + ".json", text).ok());
+    const absl::Status read = records->Read(id).status();
+    EXPECT_TRUE(absl::IsDataLoss(read)) << text.substr(0, 60) << ": " << read;
+  }
+  EXPECT_TRUE(records->Recover().empty());  // skipped, logged, not fatal
+}
+
 }  // namespace
 }  // namespace meshae

@@ -744,3 +744,24 @@ TEST(ModelStoreTest, ListedFileChangedAfterLoadingIsRefusedAtItsRead) {
 
 }  // namespace
 }  // namespace meshae
+
+namespace meshae {
+namespace {
+
+// Text nested far deeper than any manifest (a few hundred KB, under the size cap) is refused before it is parsed:
+// parsing and printing it recursively overflowed the stack (found by fuzz/model_manifest_fuzz).
+TEST(ModelStoreTest, ADeeplyNestedManifestIsRefusedNotACrash) {
+  ScratchDir scratch;
+  const std::string root = scratch.Sub("store");
+  MustPublish(*OpenStore(root));
+  fs::create_directories(root + "/chairs/2");
+  WriteText(root + "/chairs/2/manifest.json",
+            "{\"config\": " + std::string(100000, '[') + std::string(100000, ']') + "}");
+  auto store = OpenStore(root);
+  ASSERT_TRUE(store->Rescan().ok());
+  EXPECT_THAT(store->Versions("chairs"), ElementsAre(1));
+  EXPECT_THAT(RefusalOf(*store, "chairs", 2), HasSubstr("nests deeper than 64"));
+}
+
+}  // namespace
+}  // namespace meshae
