@@ -20,6 +20,7 @@
 #include "client/batch_runner.h"
 #include "client/meshae_client.h"
 #include "client/retry_policy.h"
+#include "tests/client/strip_mesh.h"
 #include "core/mesh/draco_codec.h"
 #include "meshae/v1/meshae.grpc.pb.h"
 
@@ -34,20 +35,6 @@ using std::chrono::milliseconds;
 constexpr int kBrokenMeshVertices = 7;
 constexpr int kOverCapMeshVertices = 9;
 
-TriMesh Strip(int n) {
-  TriMesh mesh;
-  mesh.V.resize(n, 3);
-  mesh.F.resize(n - 2, 3);
-  for (int i = 0; i < n; ++i) mesh.V.row(i) << i * 0.1, (i % 2) * 0.1, 0.01 * i * i;
-  for (int i = 0; i + 2 < n; ++i) {
-    if (i % 2 == 0) {
-      mesh.F.row(i) << i, i + 1, i + 2;
-    } else {
-      mesh.F.row(i) << i + 1, i, i + 2;
-    }
-  }
-  return mesh;
-}
 
 class BusyFakeMeshae final : public pb::Meshae::Service {
  public:

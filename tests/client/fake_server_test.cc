@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "client/meshae_client.h"
+#include "tests/client/strip_mesh.h"
 #include "core/mesh/draco_codec.h"
 #include "meshae/v1/meshae.grpc.pb.h"
 
@@ -19,20 +20,6 @@ namespace {
 
 namespace pb = ::meshae::v1;
 
-TriMesh Strip(int n, double offset = 0) {
-  TriMesh mesh;
-  mesh.V.resize(n, 3);
-  mesh.F.resize(n - 2, 3);
-  for (int i = 0; i < n; ++i) mesh.V.row(i) << i * 0.1 + offset, (i % 2) * 0.1, 0.01 * i * i;
-  for (int i = 0; i + 2 < n; ++i) {
-    if (i % 2 == 0) {
-      mesh.F.row(i) << i, i + 1, i + 2;
-    } else {
-      mesh.F.row(i) << i + 1, i, i + 2;
-    }
-  }
-  return mesh;
-}
 
 class FakeMeshae final : public pb::Meshae::Service {
  public:

@@ -18,6 +18,7 @@
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
 #include "server/worker_pool.h"
+#include "tests/server/busy_worker.h"
 #include "tests/testing/scratch_dir.h"
 
 namespace meshae::server {
@@ -48,7 +49,7 @@ std::string Send(int port, const std::string& request) {
 std::string Scrape(int port) { return Send(port, "GET /metrics HTTP/1.0\r\nHost: localhost\r\n\r\n"); }
 
 TEST(ServerMetricsTest, CallsAndGaugesAreScraped) {
-  testing::ScratchDir scratch("metrics_test");
+  meshae::testing::ScratchDir scratch("metrics_test");
   auto store = ModelStore::Open(scratch.Sub("store")).value();
   OperatorCache cache;
   TrainingJobs jobs(store.get(), &cache);
@@ -63,18 +64,12 @@ TEST(ServerMetricsTest, CallsAndGaugesAreScraped) {
   (*metrics)->CallEnded("Decode", absl::StatusCode::kInvalidArgument, 0.01);
 
   // A busy worker and three units queued behind it.
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::promise<void> started;
-  ASSERT_TRUE(pool.TrySubmit([&] {
-    started.set_value();
-    released.wait();
-  }));
-  started.get_future().wait();
+  testing::BusyWorker busy(pool);
+  ASSERT_TRUE(busy.occupied());
   ASSERT_TRUE(pool.TrySubmit([] {}, nullptr, 3));
 
   const std::string text = Scrape((*metrics)->port());
-  release.set_value();
+  busy.Release();
   pool.Shutdown(std::chrono::steady_clock::now() + std::chrono::seconds(5));
 
   EXPECT_THAT(text, HasSubstr("200 OK"));

@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/server/busy_worker.h"
+
 namespace meshae::server {
 namespace {
 
@@ -76,36 +78,24 @@ namespace {
 // light tasks are refused only when the units they add do not fit.
 TEST(WorkerPoolTest, TheQueueIsBoundedInUnitsOfWork) {
   WorkerPool pool(1, 4);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::promise<void> started;
-  ASSERT_TRUE(pool.TrySubmit([&] {
-    started.set_value();
-    released.wait();
-  }));
-  started.get_future().wait();
+  testing::BusyWorker busy(pool);
+  ASSERT_TRUE(busy.occupied());
   EXPECT_EQ(pool.running(), 1);
   EXPECT_TRUE(pool.TrySubmit([] {}, nullptr, 10));  // heavier than the whole queue: taken, the queue was empty
   EXPECT_FALSE(pool.TrySubmit([] {}, nullptr, 1));  // nothing more fits behind it
   EXPECT_EQ(pool.queued(), 1);
   EXPECT_EQ(pool.queued_cost(), 10);
-  release.set_value();
+  busy.Release();
   pool.Shutdown(std::chrono::steady_clock::now() + 5s);
   EXPECT_EQ(pool.queued_cost(), 0);
 
   WorkerPool light(1, 4);
-  std::promise<void> release2;
-  std::shared_future<void> released2 = release2.get_future().share();
-  std::promise<void> started2;
-  ASSERT_TRUE(light.TrySubmit([&] {
-    started2.set_value();
-    released2.wait();
-  }));
-  started2.get_future().wait();
+  testing::BusyWorker busy_light(light);
+  ASSERT_TRUE(busy_light.occupied());
   EXPECT_TRUE(light.TrySubmit([] {}, nullptr, 3));
   EXPECT_FALSE(light.TrySubmit([] {}, nullptr, 2));  // 3 + 2 > 4
   EXPECT_TRUE(light.TrySubmit([] {}, nullptr, 1));   // 3 + 1 = 4
-  release2.set_value();
+  busy_light.Release();
   light.Shutdown(std::chrono::steady_clock::now() + 5s);
 }
 

@@ -44,6 +44,23 @@ TriMesh Bent(int subdivisions) {
   return m;
 }
 
+// `steps` unlabelled Adam steps on the pair; returns the loss of the first step and of the last.
+std::pair<double, double> TrainPair(MatcherNetwork& network, const MatcherShape& a, const MatcherShape& b, int steps,
+                                    double learning_rate) {
+  network->train();
+  torch::optim::Adam adam(network->parameters(), torch::optim::AdamOptions(learning_rate));
+  double first = 0, last = 0;
+  for (int step = 0; step < steps; ++step) {
+    adam.zero_grad();
+    const torch::Tensor loss = MatcherLoss(network, {&a, &b});
+    loss.backward();
+    adam.step();
+    if (step == 0) first = loss.item<double>();
+    last = loss.item<double>();
+  }
+  return {first, last};
+}
+
 TEST(MatcherNetworkTest, ConfigAndShapeChecks) {
   MatcherConfig bad = TinyConfig();
   bad.features = 0;
@@ -82,17 +99,7 @@ TEST(MatcherNetworkTest, AFewStepsWithoutLabelsLowerTheLoss) {
   const MatcherShape a = Prepare(testing::MakeLumpyEllipsoid(3), config);
   const MatcherShape b = Prepare(Bent(2), config);
   MatcherNetwork network(config);
-  network->train();
-  torch::optim::Adam adam(network->parameters(), torch::optim::AdamOptions(1e-2));
-  double first = 0, last = 0;
-  for (int step = 0; step < 150; ++step) {
-    adam.zero_grad();
-    const torch::Tensor loss = MatcherLoss(network, {&a, &b});
-    loss.backward();
-    adam.step();
-    if (step == 0) first = loss.item<double>();
-    last = loss.item<double>();
-  }
+  const auto [first, last] = TrainPair(network, a, b, 150, 1e-2);
   EXPECT_TRUE(std::isfinite(last));
   EXPECT_LT(last, 0.85 * first) << "first " << first << ", last " << last;
 }
@@ -114,17 +121,7 @@ TEST(MatcherNetworkTest, DISABLED_FeatureScaleExploration) {
       const MatcherShape a = prepare(testing::MakeLumpyEllipsoid(3));
       const MatcherShape b = prepare(Bent(2));
       MatcherNetwork network(config);
-      network->train();
-      torch::optim::Adam adam(network->parameters(), torch::optim::AdamOptions(1e-3));
-      double first = 0, last = 0;
-      for (int step = 0; step < 400; ++step) {
-        adam.zero_grad();
-        const torch::Tensor loss = MatcherLoss(network, {&a, &b});
-        loss.backward();
-        adam.step();
-        if (step == 0) first = loss.item<double>();
-        last = loss.item<double>();
-      }
+      const auto [first, last] = TrainPair(network, a, b, 400, 1e-3);
       std::printf("mu %g, %s: loss %.3f -> %.3f\n", mu, unit_area ? "unit area" : "file coordinates", first, last);
     }
   }
