@@ -436,7 +436,7 @@ class Client::Impl {
   }
 
   absl::StatusOr<MatchResultData> Match(const TriMesh& source, const TriMesh& target, const std::string& model,
-                                        int64_t version, bool include_fmap) {
+                                        int64_t version, bool include_fmap, const std::string& method) {
     pb::MatchRequest request;
     MESHAE_RETURN_IF_ERROR(Annotate(ToProto(source, options_.upload_position_bits, request.mutable_source()),
                                     "source"));
@@ -447,6 +447,7 @@ class Client::Impl {
       request.mutable_model()->set_version(version);
     }
     request.set_include_functional_map(include_fmap);
+    request.set_method(method);
     MESHAE_RETURN_IF_ERROR(CheckSize(request, "Match"));
     pb::MatchResponse response;
     MESHAE_RETURN_IF_ERROR(Unary(options_.deadline, [&](grpc::ClientContext* ctx) {
@@ -740,8 +741,8 @@ absl::StatusOr<std::vector<DecodedItemData>> Client::Combine(const std::vector<L
 }
 
 absl::StatusOr<MatchResultData> Client::Match(const TriMesh& source, const TriMesh& target, const std::string& model,
-                                              int64_t version, bool include_fmap) {
-  return impl_->Match(source, target, model, version, include_fmap);
+                                              int64_t version, bool include_fmap, const std::string& method) {
+  return impl_->Match(source, target, model, version, include_fmap, method);
 }
 
 absl::StatusOr<OperationData> Client::Train(const TrainRequestData& request) {

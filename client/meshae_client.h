@@ -273,9 +273,11 @@ class Client {
                                                        const std::string& template_category = "",
                                                        bool codes_only = false);
 
-  // model empty: axiomatic matching.
+  // model empty: axiomatic matching; a model with a learned matcher: its learned maps. `method`: "" (that choice),
+  // "axiomatic" or "learned" (the server refuses it for a model without a matcher).
   absl::StatusOr<MatchResultData> Match(const TriMesh& source, const TriMesh& target, const std::string& model = "",
-                                        int64_t version = 0, bool include_fmap = false);
+                                        int64_t version = 0, bool include_fmap = false,
+                                        const std::string& method = "");
 
   absl::StatusOr<OperationData> Train(const TrainRequestData& request);
   // Train, sent again after a wait (`retry`: backoff and time budget) while the answer proves that no job was

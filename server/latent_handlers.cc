@@ -265,7 +265,7 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::Match(grpc::CallbackServerContext* 
                                                    const pb::MatchRequest* request, pb::MatchResponse* response) {
   auto check = [request]() -> absl::Status {
     if (request->model().version() < 0) return absl::InvalidArgumentError("model version < 0");
-    return absl::OkStatus();
+    return ParseMatchMethod(request->method()).status();
   };
   return AnswerUnary(
       setup_, "Match", context, RunOn::kPool, check,
@@ -277,8 +277,9 @@ grpc::ServerUnaryReactor* MeshaeServiceImpl::Match(grpc::CallbackServerContext* 
                                 MeshFromProto(request->target(), options_.convert, "target"));
         const double decode_input = SecondsSince(t0);
         MESHAE_RETURN_IF_ERROR(cancel());
+        MESHAE_ASSIGN_OR_RETURN(const MatchMethod method, ParseMatchMethod(request->method()));
         MESHAE_ASSIGN_OR_RETURN(MatchResult result, latent_->Match(source, target, request->model().name(),
-                                                                   request->model().version(), cancel));
+                                                                   request->model().version(), cancel, method));
         response->mutable_target_to_source()->Assign(result.target_to_source.begin(), result.target_to_source.end());
         response->set_fmap_rows(static_cast<int32_t>(result.C_source_to_target.rows()));
         response->set_fmap_cols(static_cast<int32_t>(result.C_source_to_target.cols()));

@@ -126,13 +126,13 @@ namespace {
 
 // 0: `fallback`; negative or not finite: InvalidArgument naming the field.
 template <typename T>
-absl::StatusOr<T> PositiveOrDefault(T value, T fallback, const char* field) {
+absl::StatusOr<T> PositiveOrDefault(T value, T fallback, const char* field, const char* message = "autoencoder") {
   if constexpr (std::is_floating_point_v<T>) {
-    if (!std::isfinite(value)) return absl::InvalidArgumentError(absl::StrCat("autoencoder.", field, " is not finite"));
+    if (!std::isfinite(value)) return absl::InvalidArgumentError(absl::StrCat(message, ".", field, " is not finite"));
   }
   if (value < 0) {
     return absl::InvalidArgumentError(
-        absl::StrCat("autoencoder.", field, " = ", value, " is negative (0: the default, ", fallback, ")"));
+        absl::StrCat(message, ".", field, " = ", value, " is negative (0: the default, ", fallback, ")"));
   }
   return value == 0 ? fallback : value;
 }
@@ -202,6 +202,34 @@ absl::Status TrainingFromProto(const pb::AutoencoderOptions& options, TrainingRe
   return absl::OkStatus();
 }
 
+// TrainRequest.matcher.
+absl::Status MatcherFromProto(const pb::MatcherOptions& options, TrainingRequest& r) {
+  MatcherConfig& c = r.matcher;
+  const MatcherConfig dc;
+  MESHAE_ASSIGN_OR_RETURN(c.k, PositiveOrDefault(options.k(), dc.k, "k", "matcher"));
+  MESHAE_ASSIGN_OR_RETURN(c.width, PositiveOrDefault(options.width(), dc.width, "width", "matcher"));
+  MESHAE_ASSIGN_OR_RETURN(c.blocks, PositiveOrDefault(options.blocks(), dc.blocks, "blocks", "matcher"));
+  MESHAE_ASSIGN_OR_RETURN(c.features, PositiveOrDefault(options.features(), dc.features, "features", "matcher"));
+  MESHAE_ASSIGN_OR_RETURN(c.mu, PositiveOrDefault(options.mu(), dc.mu, "mu", "matcher"));
+  MESHAE_ASSIGN_OR_RETURN(c.dropout_probability, PositiveOrDefault(options.dropout_probability(),
+                                                                   dc.dropout_probability, "dropout_probability", "matcher"));
+  c.seed = options.seed();
+  MatcherTrainingOptions& t = r.matcher_training;
+  const MatcherTrainingOptions dt;
+  MESHAE_ASSIGN_OR_RETURN(t.epochs, PositiveOrDefault(options.epochs(), dt.epochs, "epochs", "matcher"));
+  MESHAE_ASSIGN_OR_RETURN(t.shapes_per_step,
+                          PositiveOrDefault(options.shapes_per_step(), dt.shapes_per_step, "shapes_per_step", "matcher"));
+  MESHAE_ASSIGN_OR_RETURN(t.learning_rate,
+                          PositiveOrDefault(options.learning_rate(), dt.learning_rate, "learning_rate", "matcher"));
+  MESHAE_ASSIGN_OR_RETURN(t.lr_step_epochs,
+                          PositiveOrDefault(options.lr_step_epochs(), dt.lr_step_epochs, "lr_step_epochs", "matcher"));
+  MESHAE_ASSIGN_OR_RETURN(t.lr_gamma, PositiveOrDefault(options.lr_gamma(), dt.lr_gamma, "lr_gamma", "matcher"));
+  MESHAE_ASSIGN_OR_RETURN(t.loss.coupling_weight,
+                          PositiveOrDefault(options.coupling_weight(), 0.0, "coupling_weight", "matcher"));
+  t.seed = options.seed();
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<TrainingRequest> TrainingRequestFromProto(const pb::TrainRequest& request) {
@@ -223,6 +251,10 @@ absl::StatusOr<TrainingRequest> TrainingRequestFromProto(const pb::TrainRequest&
     MESHAE_RETURN_IF_ERROR(NetworkFromProto(request.autoencoder(), r));
     MESHAE_RETURN_IF_ERROR(TrainingFromProto(request.autoencoder(), r));
   }
+  if (request.has_matcher()) {
+    r.matcher_options_given = true;
+    MESHAE_RETURN_IF_ERROR(MatcherFromProto(request.matcher(), r));
+  }
   return r;
 }
 
@@ -237,6 +269,7 @@ absl::Status CheckResumeRequest(const pb::TrainRequest& request) {
                           : !request.split().empty()                          ? "split"
                           : !request.detail().empty()                         ? "detail"
                           : request.has_autoencoder()                         ? "autoencoder"
+                          : request.has_matcher()                             ? "matcher"
                                                                               : "";
   if (!set.empty()) {
     return absl::InvalidArgumentError(absl::StrCat("resume_operation: leave ", set,

@@ -1,4 +1,4 @@
-// meshae match SRC TGT --out MAP.txt [--model NAME [--version V]] [--fmap-out C.txt]
+// meshae match SRC TGT --out MAP.txt [--model NAME [--version V]] [--method axiomatic|learned] [--fmap-out C.txt]
 // MAP.txt: one line per target vertex holding its source vertex (0-based), the format meshae-lab match writes.
 // The meshes are uploaded with their vertex order kept (Draco sequential encoding), so the map indexes the files.
 #include <cstdio>
@@ -16,7 +16,7 @@ using client::MatchResultData;
 namespace {
 
 struct MatchArgs {
-  std::string source, target, out, model, fmap_out;
+  std::string source, target, out, model, fmap_out, method;
   int64_t version = 0;
 };
 
@@ -28,7 +28,7 @@ int RunMatch(const GlobalOptions& global, const MatchArgs& args) {
   absl::StatusOr<std::unique_ptr<Client>> client = MakeClient(global);
   if (!client.ok()) return Fail("match", client.status());
   absl::StatusOr<MatchResultData> match =
-      (*client)->Match(*source, *target, args.model, args.version, !args.fmap_out.empty());
+      (*client)->Match(*source, *target, args.model, args.version, !args.fmap_out.empty(), args.method);
   if (!match.ok()) return Fail("match", match.status());
   std::string text;
   text.reserve(match->target_to_source.size() * 6);
@@ -58,7 +58,11 @@ void RegisterMatchCommand(CLI::App& app, const GlobalOptions& global, int& exit_
   cmd->add_option("target", args->target, "target mesh file")->required()->check(CLI::ExistingFile);
   cmd->add_option("--out", args->out, "map file: the source vertex of each target vertex, one per line")
       ->required();
-  cmd->add_option("--model", args->model, "use this model's learned features (default: axiomatic matching)");
+  cmd->add_option("--model", args->model,
+                  "match with this model's learned matcher when it has one (a matcher model; default: axiomatic "
+                  "matching, no model)");
+  cmd->add_option("--method", args->method,
+                  "axiomatic or learned (default: learned when the model has a matcher, else axiomatic)");
   cmd->add_option("--version", args->version, "model version (0: the newest)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--fmap-out", args->fmap_out, "also write C_source_to_target (rows of space-separated floats)");
   cmd->callback([&global, &exit_code, args] { exit_code = RunMatch(global, *args); });

@@ -15,12 +15,11 @@
 #include "core/model/autoencoder_model_internal.h"
 #include "core/nn/reconstruction_loss.h"
 #include "core/nn/torch_runtime.h"
+#include "core/nn/training_checkpoint.h"
 #include "core/nn/weight_average.h"
 
 namespace meshae {
 namespace {
-
-constexpr char kCheckpointFile[] = "checkpoint.pt";
 
 // An example as tensors, built once before the first epoch.
 struct ExampleTensors {
@@ -130,61 +129,6 @@ torch::Tensor RowRotation(int axis, double angle, const torch::TensorOptions& op
   return r.to(options);
 }
 
-absl::Status SaveCheckpoint(const std::string& dir, nn::MeshAutoencoder& network, torch::optim::Adam& optimizer,
-                            const nn::WeightAverage* average, int epoch) {
-  const std::string path = absl::StrCat(dir, "/", kCheckpointFile), temp = path + ".tmp";
-  try {
-    torch::serialize::OutputArchive archive;
-    torch::serialize::OutputArchive net_archive, opt_archive;
-    network->save(net_archive);
-    optimizer.save(opt_archive);
-    archive.write("network", net_archive);
-    archive.write("optimizer", opt_archive);
-    if (average != nullptr) {
-      torch::serialize::OutputArchive average_archive;
-      average->Save(average_archive);
-      archive.write("weight_average", average_archive);
-    }
-    archive.write("epoch", torch::tensor(static_cast<int64_t>(epoch)));
-    archive.save_to(temp);
-  } catch (const c10::Error& e) {
-    return absl::InternalError(absl::StrCat("writing checkpoint ", temp, ": ", e.what_without_backtrace()));
-  }
-  std::error_code ec;
-  std::filesystem::rename(temp, path, ec);
-  if (ec) return absl::InternalError(absl::StrCat("renaming checkpoint onto ", path, ": ", ec.message()));
-  return absl::OkStatus();
-}
-
-// The epoch the checkpoint finished, or 0 when there is none.
-// An average missing from the checkpoint (one written without averaging) restarts from the loaded weights.
-absl::StatusOr<int> LoadCheckpoint(const std::string& dir, nn::MeshAutoencoder& network,
-                                   torch::optim::Adam& optimizer, nn::WeightAverage* average) {
-  const std::string path = absl::StrCat(dir, "/", kCheckpointFile);
-  if (!std::filesystem::exists(path)) return 0;
-  try {
-    torch::serialize::InputArchive archive, net_archive, opt_archive;
-    archive.load_from(path);
-    archive.read("network", net_archive);
-    archive.read("optimizer", opt_archive);
-    network->load(net_archive);
-    optimizer.load(opt_archive);
-    if (average != nullptr) {
-      torch::serialize::InputArchive average_archive;
-      if (!archive.try_read("weight_average", average_archive) || !average->Load(average_archive)) {
-        spdlog::warn("checkpoint {} has no weight average: averaging restarts from its weights", path);
-        average->Reset();
-      }
-    }
-    torch::Tensor epoch;
-    archive.read("epoch", epoch);
-    return static_cast<int>(epoch.item<int64_t>());
-  } catch (const c10::Error& e) {
-    return absl::FailedPreconditionError(absl::StrCat("checkpoint ", path, " does not fit this model (",
-                                                      e.what_without_backtrace(), ")"));
-  }
-}
-
 }  // namespace
 
 absl::StatusOr<double> AutoencoderLoss(const AutoencoderModel& model, const AutoencoderExample& example,
@@ -228,7 +172,7 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
     if (ec) return absl::InternalError(absl::StrCat("cannot create ", options.checkpoint_dir, ": ", ec.message()));
     if (options.resume) {
       MESHAE_ASSIGN_OR_RETURN(const int done,
-                              LoadCheckpoint(options.checkpoint_dir, network, optimizer, average.get()));
+                              nn::LoadTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, average.get()));
       report.resumed_from_epoch = done;
       start_epoch = done + 1;
       if (done > 0) spdlog::info("training: resumed after epoch {} from {}", done, options.checkpoint_dir);
@@ -312,7 +256,7 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
     report.epoch_losses.push_back(epoch_sum / std::max<int64_t>(1, epoch_steps));
     ++report.epochs_run;
     if (!options.checkpoint_dir.empty() && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
-      stopped = SaveCheckpoint(options.checkpoint_dir, network, optimizer, average.get(), epoch);
+      stopped = nn::SaveTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, average.get(), epoch);
     }
   }
   network->eval();

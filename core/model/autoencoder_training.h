@@ -23,6 +23,7 @@
 #include "absl/status/statusor.h"
 #include "core/mesh/tri_mesh.h"
 #include "core/model/autoencoder_model.h"
+#include "core/model/training_progress.h"
 #include "core/nn/matmul_precision.h"
 #include "core/spectral/mesh_operators.h"
 
@@ -73,28 +74,6 @@ struct AutoencoderTrainingOptions {
   // Precision of the networks' block products for this run (core/nn/matmul_precision.h); the weights, optimiser
   // and checkpoints stay float32 either way, so a run may resume in the other precision.
   nn::MatmulPrecision matmul_precision = nn::MatmulPrecision::kFloat32;
-};
-
-struct TrainingProgress {
-  int epoch = 0;           // 1-based, the epoch in progress
-  int epochs = 0;
-  int64_t step = 0;        // 1-based over the whole training
-  int64_t total_steps = 0;
-  double loss = 0;         // this step's loss
-  double epoch_loss = 0;   // running mean over the epoch so far
-  double learning_rate = 0;
-  double elapsed_seconds = 0;
-  double eta_seconds = -1;
-};
-// Called after every step; a non-OK return stops training with that status (e.g. Cancelled).
-using TrainingProgressCallback = std::function<absl::Status(const TrainingProgress&)>;
-
-struct TrainingReport {
-  int epochs_run = 0;           // in this call
-  int resumed_from_epoch = 0;   // 0: from scratch
-  std::vector<double> epoch_losses;  // mean loss of every epoch run in this call
-  double seconds = 0;
-  double seconds_per_step = 0;
 };
 
 // InvalidArgument naming the first option out of range: the one check of these options, which ResolveTraining

@@ -1,6 +1,8 @@
 #include "core/model/matcher_network.h"
 
 #include <algorithm>
+#include <cmath>
+#include <numeric>
 
 #include "absl/strings/str_cat.h"
 #include "core/common/status_macros.h"
@@ -65,11 +67,68 @@ torch::Tensor MatcherNetworkImpl::SpectralCoefficients(const MatcherShape& shape
   return torch::matmul(shape.projection, forward(shape));
 }
 
-torch::Tensor MatcherLoss(MatcherNetwork& network, const std::vector<const MatcherShape*>& shapes) {
+absl::Status CheckMatcherLossOptions(const MatcherLossOptions& o) {
+  if (!(o.coupling_weight >= 0) || !std::isfinite(o.coupling_weight)) {
+    return absl::InvalidArgumentError(absl::StrCat("coupling_weight must be finite and >= 0, got ", o.coupling_weight));
+  }
+  if (o.coupling_vertices < 2) {
+    return absl::InvalidArgumentError(absl::StrCat("coupling_vertices must be >= 2, got ", o.coupling_vertices));
+  }
+  if (!(o.coupling_temperature > 0) || !std::isfinite(o.coupling_temperature)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("coupling_temperature must be finite and > 0, got ", o.coupling_temperature));
+  }
+  return absl::OkStatus();
+}
+
+namespace {
+
+// m (or all, if fewer) distinct random vertex indices of a shape with `n` vertices.
+torch::Tensor SampleVertices(int64_t n, int m, std::mt19937_64& generator) {
+  std::vector<int64_t> all(n);
+  std::iota(all.begin(), all.end(), 0);
+  const int64_t count = std::min<int64_t>(n, m);
+  for (int64_t i = 0; i < count; ++i) {
+    std::uniform_int_distribution<int64_t> pick(i, n - 1);
+    std::swap(all[i], all[pick(generator)]);
+  }
+  all.resize(count);
+  return torch::tensor(all, torch::kInt64);
+}
+
+// ||C_ij - Phi_j^+ Pi_ji Phi_i||^2 on vertex samples (MatcherLossOptions).
+torch::Tensor CouplingTerm(const torch::Tensor& c_ij, const torch::Tensor& features_i, const torch::Tensor& features_j,
+                           const MatcherShape& i, const MatcherShape& j, const MatcherLossOptions& options,
+                           std::mt19937_64& generator) {
+  const int k = static_cast<int>(c_ij.size(0));
+  const torch::Tensor si = SampleVertices(i.ops.num_vertices(), options.coupling_vertices, generator);
+  const torch::Tensor sj = SampleVertices(j.ops.num_vertices(), options.coupling_vertices, generator);
+  const torch::Tensor fi = torch::nn::functional::normalize(features_i.index_select(0, si),
+                                                            torch::nn::functional::NormalizeFuncOptions().dim(1));
+  const torch::Tensor fj = torch::nn::functional::normalize(features_j.index_select(0, sj),
+                                                            torch::nn::functional::NormalizeFuncOptions().dim(1));
+  const torch::Tensor soft_map = torch::softmax(torch::matmul(fj, fi.t()) / options.coupling_temperature, 1);
+  const double scale = static_cast<double>(j.ops.num_vertices()) / static_cast<double>(sj.size(0));
+  const torch::Tensor projection_j = j.projection.index_select(1, sj) * scale;       // k by m
+  const torch::Tensor basis_i = i.ops.evecs.index_select(0, si).slice(1, 0, k);      // m by k
+  const torch::Tensor induced = torch::matmul(projection_j, torch::matmul(soft_map, basis_i));
+  return (c_ij - induced).pow(2).sum();
+}
+
+}  // namespace
+
+torch::Tensor MatcherLoss(MatcherNetwork& network, const std::vector<const MatcherShape*>& shapes,
+                          const MatcherLossOptions& options, std::mt19937_64* generator) {
   TORCH_CHECK(shapes.size() >= 2, "the matcher loss needs at least two shapes");
-  std::vector<torch::Tensor> coefficients;
+  const bool coupling = options.coupling_weight > 0;
+  TORCH_CHECK(!coupling || generator != nullptr, "the coupling term needs a generator");
+  std::vector<torch::Tensor> features, coefficients;
+  features.reserve(shapes.size());
   coefficients.reserve(shapes.size());
-  for (const MatcherShape* s : shapes) coefficients.push_back(network->SpectralCoefficients(*s));
+  for (const MatcherShape* s : shapes) {
+    features.push_back(network->forward(*s));
+    coefficients.push_back(torch::matmul(s->projection, features.back()));
+  }
   const nn::FunctionalMapLayerOptions layer{network->config().mu};
   torch::Tensor total = torch::zeros({}, coefficients.front().options());
   int64_t pairs = 0;
@@ -80,6 +139,11 @@ torch::Tensor MatcherLoss(MatcherNetwork& network, const std::vector<const Match
       const torch::Tensor cji = nn::SolveFunctionalMapLayer(coefficients[j], coefficients[i],
                                                             nn::ResolventMask(shapes[j]->evals, shapes[i]->evals), layer);
       total = total + nn::FunctionalMapPairLoss(cij, cji);
+      if (coupling) {
+        total = total + options.coupling_weight *
+                            (CouplingTerm(cij, features[i], features[j], *shapes[i], *shapes[j], options, *generator) +
+                             CouplingTerm(cji, features[j], features[i], *shapes[j], *shapes[i], options, *generator));
+      }
       ++pairs;
     }
   }

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <random>
 #include <vector>
 
 #include <torch/torch.h>
@@ -61,8 +62,23 @@ class MatcherNetworkImpl : public torch::nn::Module {
 };
 TORCH_MODULE(MatcherNetwork);
 
+struct MatcherLossOptions {
+  // The spatial-spectral coupling term of Cao et al. 2023, weight 0 (off) by default: for each ordered pair (i, j)
+  // the soft point map Pi_ji = softmax_rows(<f_j, f_i> / temperature) of the L2-normalised features, restricted
+  // to `coupling_vertices` random vertices of each shape (so it costs m^2, not #V_i #V_j), induces the functional
+  // map Phi_j^+ Pi_ji Phi_i (Phi_j^+ = Phi_j^T M_j, its sum over the sample scaled by #V_j / m); the term is
+  // ||C_ij - that||^2, which ties the learned maps to point maps the features actually define.
+  double coupling_weight = 0;
+  int coupling_vertices = 1000;
+  double coupling_temperature = 0.07;
+};
+// InvalidArgument naming the field out of range.
+absl::Status CheckMatcherLossOptions(const MatcherLossOptions& options);
+
 // The stage-1 loss over every ordered pair of `shapes` (at least 2): for each unordered pair, C_ij and C_ji from
-// the layer and FunctionalMapPairLoss of the two, averaged over the pairs. One forward pass per shape.
-torch::Tensor MatcherLoss(MatcherNetwork& network, const std::vector<const MatcherShape*>& shapes);
+// the layer and FunctionalMapPairLoss of the two (plus the coupling term of both when its weight is > 0), averaged
+// over the pairs. One forward pass per shape. `generator` draws the coupling samples (needed when it is on).
+torch::Tensor MatcherLoss(MatcherNetwork& network, const std::vector<const MatcherShape*>& shapes,
+                          const MatcherLossOptions& options = {}, std::mt19937_64* generator = nullptr);
 
 }  // namespace meshae

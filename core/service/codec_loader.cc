@@ -84,6 +84,11 @@ absl::StatusOr<std::shared_ptr<const LatentCodec>> LoadLatentCodec(const StoredM
 absl::Status CheckStoredModelLoads(const StoredModel& stored, const CodecLoadOptions& options) {
   MESHAE_ASSIGN_OR_RETURN(const ModelKind kind, StoredModelKind(stored.manifest));
   const ModelKindInfo& info = KindInfo(kind);
+  if (info.needs_basis && stored.basis == nullptr) {
+    return absl::FailedPreconditionError(absl::StrCat(stored.directory, ": a ", std::string(info.name),
+                                                      " model needs basis/, which this version lacks"));
+  }
+  if (info.load_matcher != nullptr) MESHAE_RETURN_IF_ERROR(info.load_matcher(stored).status());
   if (!info.serves_codes || info.load == nullptr) return absl::OkStatus();
   return info.load(stored, options).status();
 }

@@ -1,5 +1,8 @@
 #include "core/service/latent_service.h"
 
+#include "core/common/quoted.h"
+#include "core/service/model_kinds.h"
+
 #include "core/service/codec_loader.h"
 
 #include <algorithm>
@@ -37,7 +40,7 @@ std::string LatentService::ServedArithmeticOf(const StoredModel& stored) const {
 absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::string& model, int64_t version) const {
   if (model.empty()) return absl::InvalidArgumentError("no model named in the request");
   MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const StoredModel> stored, store_->Get(model, version));
-  ServedModel served{stored, nullptr, nullptr};
+  ServedModel served{stored, nullptr, nullptr, nullptr};
   {
     std::lock_guard<std::mutex> lock(codecs_mutex_);
     // The cached codec must be of this very load of the version: a directory that was removed and filled again
@@ -45,21 +48,33 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
     if (auto it = codecs_.find(stored->directory); it != codecs_.end() && it->second.stored == stored) {
       served.codec = it->second.codec;
       served.template_sides = it->second.template_sides;
+      served.matcher = it->second.matcher;
       return served;
     }
   }
   // Any kind the registry knows; FailedPrecondition for kinds this build cannot serve.
-  MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const LatentCodec> codec,
-                          LoadLatentCodec(*stored, CodecLoadOptions{options_.matmul_precision}));
-  spdlog::info("model {} version {}: {} arithmetic", stored->manifest.name, stored->manifest.version,
-               codec->arithmetic());
-  auto sides = std::make_shared<std::vector<MatchSide>>();
-  for (const BasisTemplate& t : stored->basis->templates) {
-    absl::StatusOr<MatchSide> side = PrepareMatchSide(t.mesh, t.operators, options_.match);
-    if (!side.ok()) return Annotate(side.status(), absl::StrCat("template '", t.category, "'"));
-    sides->push_back(*std::move(side));
+  MESHAE_ASSIGN_OR_RETURN(const ModelKind kind, StoredModelKind(stored->manifest));
+  const ModelKindInfo& info = KindInfo(kind);
+  Prepared prepared{stored, nullptr, nullptr, nullptr};
+  if (info.serves_codes) {
+    MESHAE_ASSIGN_OR_RETURN(prepared.codec, LoadLatentCodec(*stored, CodecLoadOptions{options_.matmul_precision}));
+    spdlog::info("model {} version {}: {} arithmetic", stored->manifest.name, stored->manifest.version,
+                 prepared.codec->arithmetic());
   }
-  Prepared prepared{stored, std::move(codec), std::move(sides)};
+  if (info.load_matcher != nullptr) {
+    absl::StatusOr<std::shared_ptr<const LearnedMatcher>> matcher = info.load_matcher(*stored);
+    if (!matcher.ok()) return Annotate(matcher.status(), absl::StrCat("model ", model));
+    prepared.matcher = *std::move(matcher);
+  }
+  if (stored->basis != nullptr) {
+    auto sides = std::make_shared<std::vector<MatchSide>>();
+    for (const BasisTemplate& t : stored->basis->templates) {
+      absl::StatusOr<MatchSide> side = PrepareMatchSide(t.mesh, t.operators, options_.match);
+      if (!side.ok()) return Annotate(side.status(), absl::StrCat("template '", t.category, "'"));
+      sides->push_back(*std::move(side));
+    }
+    prepared.template_sides = std::move(sides);
+  }
   std::lock_guard<std::mutex> lock(codecs_mutex_);
   // Versions the store no longer serves (only this map still holds them) drop out here, so the map stays as small
   // as the store.
@@ -69,6 +84,18 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
   const Prepared& kept = codecs_.insert_or_assign(stored->directory, std::move(prepared)).first->second;
   served.codec = kept.codec;
   served.template_sides = kept.template_sides;
+  served.matcher = kept.matcher;
+  return served;
+}
+
+absl::StatusOr<LatentService::ServedModel> LatentService::ResolveCodec(const std::string& model,
+                                                                       int64_t version) const {
+  MESHAE_ASSIGN_OR_RETURN(ServedModel served, Resolve(model, version));
+  if (served.codec == nullptr) {
+    return absl::FailedPreconditionError(absl::StrCat("model ", model, " version ", served.stored->manifest.version,
+                                                      " is a ", served.stored->manifest.kind,
+                                                      " model: it serves Match, not codes"));
+  }
   return served;
 }
 
@@ -118,7 +145,7 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
                                                    const CancelCheck& cancel) const {
   Stopwatch total, stage;
   MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
-  MESHAE_ASSIGN_OR_RETURN(const ServedModel served, Resolve(model, version));
+  MESHAE_ASSIGN_OR_RETURN(const ServedModel served, ResolveCodec(model, version));
   const SavedBasis& basis = *served.stored->basis;
   std::vector<int> candidates;
   if (template_category.empty()) {
@@ -193,7 +220,7 @@ absl::StatusOr<LatentService::ServedModel> LatentService::ResolveCode(const Late
   if (code.model_version <= 0) {
     return absl::InvalidArgumentError("the code names no model version; codes carry the version that made them");
   }
-  MESHAE_ASSIGN_OR_RETURN(const ServedModel served, Resolve(code.model, code.model_version));
+  MESHAE_ASSIGN_OR_RETURN(const ServedModel served, ResolveCodec(code.model, code.model_version));
   const int rows = served.codec->code_rows(), cols = served.codec->code_cols();
   if (code.values.rows() != rows || code.values.cols() != cols) {
     return absl::InvalidArgumentError(absl::StrCat("code is ", code.values.rows(), " by ", code.values.cols(),
@@ -241,21 +268,33 @@ absl::StatusOr<LatentCode> LatentService::Combine(const std::vector<LatentCode>&
 
 absl::StatusOr<MatchResult> LatentService::Match(const TriMesh& source, const TriMesh& target,
                                                  const std::string& model, int64_t version,
-                                                 const CancelCheck& cancel) const {
+                                                 const CancelCheck& cancel, MatchMethod method) const {
   MESHAE_ASSIGN_OR_RETURN(const IngestedMesh s, IngestMesh(source, options_.ingest, "source mesh"));
   MESHAE_ASSIGN_OR_RETURN(const IngestedMesh t, IngestMesh(target, options_.ingest, "target mesh"));
-  return Match(s, t, model, version, cancel);
+  return Match(s, t, model, version, cancel, method);
 }
 
 absl::StatusOr<MatchResult> LatentService::Match(const IngestedMesh& source, const IngestedMesh& target,
                                                  const std::string& model, int64_t version,
-                                                 const CancelCheck& cancel) const {
+                                                 const CancelCheck& cancel, MatchMethod method) const {
   Stopwatch total, stage;
   MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
-  // A named model must exist; its learned features would be used here once models have them (the linear codec
-  // has none, so the match is axiomatic either way).
-  if (!model.empty()) MESHAE_RETURN_IF_ERROR(Resolve(model, version).status());
-  const MeshOperatorOptions op_options = OperatorOptionsFor(nullptr);
+  // A named model must exist; its learned matcher, when it has one, matches unless the caller asks for axiomatic.
+  std::shared_ptr<const LearnedMatcher> matcher;
+  if (!model.empty()) {
+    MESHAE_ASSIGN_OR_RETURN(const ServedModel served, Resolve(model, version));
+    matcher = served.matcher;
+  }
+  if (method == MatchMethod::kLearned && matcher == nullptr) {
+    return absl::FailedPreconditionError(
+        model.empty() ? std::string("method learned needs a model with a learned matcher; none was named")
+                      : absl::StrCat("method learned: model ", model, " has no learned matcher (a matcher model or "
+                                     "one trained on learned maps has)"));
+  }
+  const bool learned = matcher != nullptr && method != MatchMethod::kAxiomatic;
+  const MeshOperatorOptions op_options =
+      learned ? matcher->OperatorOptions(options_.learned_match, options_.eigensolver_threads)
+              : OperatorOptionsFor(nullptr);
   MESHAE_ASSIGN_OR_RETURN(const PreparedMesh s, Prepare(source, op_options, "source mesh", cancel));
   MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
   MESHAE_ASSIGN_OR_RETURN(const PreparedMesh t, Prepare(target, op_options, "target mesh", cancel));
@@ -263,16 +302,36 @@ absl::StatusOr<MatchResult> LatentService::Match(const IngestedMesh& source, con
   result.seconds.operators = stage.Lap();
   result.seconds.operators_cached = s.cached && t.cached;
   MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
-  AxiomaticMatchOptions match_options = options_.match;
-  match_options.cancel = cancel;
-  MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch match, MatchAxiomatic(s.mesh, *s.ops, t.mesh, *t.ops, match_options));
-  result.target_to_source = std::move(match.target_to_source);
-  result.C_source_to_target = std::move(match.C_source_to_target);
-  result.quality = match.quality;
-  result.method = "axiomatic";
+  if (learned) {
+    LearnedMatchOptions match_options = options_.learned_match;
+    match_options.cancel = cancel;
+    MESHAE_ASSIGN_OR_RETURN(LearnedMatch match, matcher->Match(s.mesh, *s.ops, t.mesh, *t.ops, match_options));
+    result.target_to_source = std::move(match.target_to_source);
+    result.C_source_to_target = std::move(match.C_source_to_target);
+    // The learned features are the descriptors here; no orientation term (the features carry orientation).
+    result.quality.descriptor_residual = match.quality.feature_residual;
+    result.quality.orthogonality_error = match.quality.orthogonality_error;
+    result.method = "learned";
+  } else {
+    AxiomaticMatchOptions match_options = options_.match;
+    match_options.cancel = cancel;
+    MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch match, MatchAxiomatic(s.mesh, *s.ops, t.mesh, *t.ops, match_options));
+    result.target_to_source = std::move(match.target_to_source);
+    result.C_source_to_target = std::move(match.C_source_to_target);
+    result.quality = match.quality;
+    result.method = "axiomatic";
+  }
   result.seconds.match = stage.Lap();
   result.seconds.total = total.Seconds();
   return result;
+}
+
+absl::StatusOr<MatchMethod> ParseMatchMethod(std::string_view name) {
+  if (name.empty()) return MatchMethod::kDefault;
+  if (name == "axiomatic") return MatchMethod::kAxiomatic;
+  if (name == "learned") return MatchMethod::kLearned;
+  return absl::InvalidArgumentError(
+      absl::StrCat("match method ", Quoted(name, 32, '\''), ": expected axiomatic, learned or empty (the model's own)"));
 }
 
 }  // namespace meshae

@@ -18,6 +18,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -30,6 +31,7 @@
 #include "core/common/cancel_check.h"
 #include "core/mesh/tri_mesh.h"
 #include "core/model/latent_codec.h"
+#include "core/model/learned_matcher.h"
 #include "core/nn/matmul_precision.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
@@ -67,11 +69,17 @@ struct DecodeResult {
   StageSeconds seconds;
 };
 
+// How Match matches: kDefault uses the named model's learned matcher when it has one and axiomatic matching
+// otherwise; kAxiomatic always matches axiomatically; kLearned needs a model with a matcher.
+enum class MatchMethod { kDefault, kAxiomatic, kLearned };
+// "" -> kDefault, "axiomatic", "learned"; InvalidArgument otherwise.
+absl::StatusOr<MatchMethod> ParseMatchMethod(std::string_view name);
+
 struct MatchResult {
   std::vector<int> target_to_source;
   Eigen::MatrixXd C_source_to_target;
   MatchQuality quality;
-  std::string method;  // "axiomatic"
+  std::string method;  // "axiomatic" or "learned"
   StageSeconds seconds;
 };
 
@@ -80,6 +88,7 @@ struct LatentServiceOptions {
   // meshes under this same policy.
   MeshIngestPolicy ingest;
   AxiomaticMatchOptions match = RecommendedAxiomaticMatchOptions();
+  LearnedMatchOptions learned_match;  // Match with a learned matcher
   int eigensolver_threads = 1;
   // Codes larger than this many entries are refused (a code is k2 by F: 45 x 22 for the FAUST autoencoder).
   int64_t max_code_entries = 1 << 20;
@@ -118,20 +127,28 @@ class LatentService {
   // codes of different shapes; FailedPrecondition for codes of different models or versions.
   absl::StatusOr<LatentCode> Combine(const std::vector<LatentCode>& codes, const std::vector<double>& weights) const;
 
-  // Both meshes in any frame; `model` may be empty (axiomatic matching, no model involved).
+  // Both meshes in any frame; `model` may be empty (axiomatic matching, no model involved). With a model that has a
+  // learned matcher (a matcher model), its learned maps unless `method` says axiomatic. NotFound for an unknown
+  // model; FailedPrecondition for method learned without such a model.
   absl::StatusOr<MatchResult> Match(const IngestedMesh& source, const IngestedMesh& target, const std::string& model,
-                                    int64_t version, const CancelCheck& cancel) const;
+                                    int64_t version, const CancelCheck& cancel,
+                                    MatchMethod method = MatchMethod::kDefault) const;
   absl::StatusOr<MatchResult> Match(const TriMesh& source, const TriMesh& target, const std::string& model,
-                                    int64_t version, const CancelCheck& cancel) const;
+                                    int64_t version, const CancelCheck& cancel,
+                                    MatchMethod method = MatchMethod::kDefault) const;
 
   // The served model and its codec (built on first use and kept while the store serves that version).
   struct ServedModel {
     std::shared_ptr<const StoredModel> stored;
     std::shared_ptr<const LatentCodec> codec;
     // Each template's side of the match (PrepareMatchSide under options().match), prepared once per version.
-    std::shared_ptr<const std::vector<MatchSide>> template_sides;
+    std::shared_ptr<const std::vector<MatchSide>> template_sides;  // null for a model without a basis
+    std::shared_ptr<const LearnedMatcher> matcher;  // a model with a learned matcher; null otherwise
   };
+  // `codec` is null for a kind that serves no codes (a matcher).
   absl::StatusOr<ServedModel> Resolve(const std::string& model, int64_t version) const;
+  // Resolve, FailedPrecondition for a model that serves no codes.
+  absl::StatusOr<ServedModel> ResolveCodec(const std::string& model, int64_t version) const;
 
   // What Encode and Decode serve `stored` in under this service's options, without loading it (ServedArithmetic:
   // "double", "float32" or "bfloat16"); empty when it cannot be served (its Resolve says why).
@@ -166,6 +183,7 @@ class LatentService {
     std::shared_ptr<const StoredModel> stored;
     std::shared_ptr<const LatentCodec> codec;
     std::shared_ptr<const std::vector<MatchSide>> template_sides;
+    std::shared_ptr<const LearnedMatcher> matcher;
   };
   mutable std::map<std::string, Prepared> codecs_;
 };

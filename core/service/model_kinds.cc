@@ -9,6 +9,7 @@
 #include "core/model/autoencoder_model.h"
 #include "core/service/autoencoder_kind.h"
 #include "core/service/linear_kind.h"
+#include "core/service/matcher_kind.h"
 
 namespace meshae {
 namespace {
@@ -51,6 +52,20 @@ std::vector<ModelKindInfo> MakeRegistry() {
   global.discriminator_value = "global";
   global.discriminator_default = false;
   kinds.push_back(global);
+
+  ModelKindInfo matcher;
+  matcher.kind = ModelKind::kMatcher;
+  matcher.name = matcher.manifest_kind = "matcher";
+  matcher.summary = "a learned matcher (DiffusionNet features, unsupervised functional maps: the paper's stage 1)";
+  matcher.serves_matches = true;
+  matcher.needs_basis = false;
+  matcher.matcher_options = true;
+  matcher.files = {kMatcherWeightsFile};
+  matcher.config_keys = {"input", "k", "k_eig", "wks_energies", "width", "blocks", "features", "dropout",
+                         "dropout_probability", "mu"};
+  matcher.train = TrainMatcherKind;
+  matcher.load_matcher = LoadMatcherKind;
+  kinds.push_back(matcher);
   return kinds;
 }
 

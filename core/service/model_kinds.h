@@ -24,12 +24,14 @@ enum class ModelKind {
   kLinear,         // the linear spectral codec over the CCLB (no learned weights)
   kAutoencoder,    // DiffusionNet encoder, spectral pooling, DiffusionNet decoder (the paper's model)
   kGlobalPooling,  // the autoencoder with global pooling (the paper's ablation)
+  kMatcher,        // a learned matcher (the paper's stage 1): no basis, serves Match and maps for other kinds
 };
 
 struct CodecLoadOptions;       // core/service/codec_loader.h
 struct ModelTrainingSpec;      // core/service/model_trainer.h
 struct KindTrainingInput;      // core/service/model_trainer.h
 struct TrainedModel;           // core/service/model_trainer.h
+class LearnedMatcher;          // core/model/learned_matcher.h
 
 struct ModelKindInfo {
   ModelKind kind = ModelKind::kLinear;
@@ -46,6 +48,9 @@ struct ModelKindInfo {
   bool decoder_detail = false;     // accepts a linear decoder detail ("none" | "template")
   bool serves_codes = false;       // Encode, Decode, Interpolate, Combine
   bool serves_matches = false;     // Match with method "learned"
+  bool needs_basis = true;         // built on a CCLB (basis/ in the version); false: the request's basis options
+                                   // (k1, k2, maps) do not apply
+  bool matcher_options = false;    // the request's matcher options apply (network and training)
   // Files of a version beyond manifest.json and basis/ (the store checksums them all).
   std::vector<std::string_view> files;
   // Keys its manifest config holds (beyond k1, k2, maps, category_aligned, latent_rows, latent_cols, which every
@@ -58,6 +63,8 @@ struct ModelKindInfo {
   absl::StatusOr<std::shared_ptr<const LatentCodec>> (*load)(const StoredModel& stored,
                                                              const CodecLoadOptions& options) = nullptr;
   absl::StatusOr<std::string> (*arithmetic)(const ModelManifest& manifest, const CodecLoadOptions& options) = nullptr;
+  // Serving matches: the learned matcher of a stored version (kinds with serves_matches).
+  absl::StatusOr<std::shared_ptr<const LearnedMatcher>> (*load_matcher)(const StoredModel& stored) = nullptr;
 };
 
 // Every kind, in enum order.

@@ -4,13 +4,15 @@
 // runs the kind's stages (its `train` entry in core/service/model_kinds.h):
 //   linear:                       basis (BuildLatentBasis) -> manifest;
 //   autoencoder / global pooling: basis -> examples (operators with gradients, maps, targets) -> TrainAutoencoder
-//                                 -> manifest + weights.
+//                                 -> manifest + weights;
+//   matcher:                      operators and WKS of the train shapes -> TrainMatcher -> manifest + weights.
 // Serving a trained model needs none of this: core/service/codec_loader.h.
 #pragma once
 
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "absl/status/status.h"
@@ -19,6 +21,8 @@
 #include "core/model/autoencoder_model.h"
 #include "core/model/autoencoder_training.h"
 #include "core/model/basis_builder.h"
+#include "core/model/learned_matcher.h"
+#include "core/model/matcher_training.h"
 #include "core/service/model_kinds.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
@@ -31,6 +35,8 @@ struct ModelTrainingSpec {
   std::string detail = "none";     // kinds with a decoder detail (linear): "none" | "template"
   AutoencoderConfig autoencoder;   // learned kinds: the network (its pooling follows the kind)
   AutoencoderTrainingOptions training;
+  MatcherConfig matcher;           // the matcher kind: the network and its training
+  MatcherTrainingOptions matcher_training;
   BasisBuildOptions build;         // k1, k2, maps, matching; its cache is replaced by the one passed in
   std::string dataset_label;       // what the manifest records as the dataset
   std::string split;               // the split whose train shapes the model learns from
@@ -53,8 +59,10 @@ using ModelTrainingCallback = std::function<absl::Status(const ModelTrainingProg
 
 struct TrainedModel {
   ModelManifest manifest;  // kind, config, training and metrics filled; name/version left to the caller
-  SavedBasis basis;
+  std::optional<SavedBasis> basis;                // kinds built on a basis; empty for a matcher
+  const SavedBasis* basis_or_null() const { return basis ? &*basis : nullptr; }
   std::shared_ptr<AutoencoderModel> autoencoder;  // learned kinds; null otherwise
+  std::shared_ptr<LearnedMatcher> matcher;        // the matcher kind
   TrainingReport training;                        // learned kinds
   // Writes the kind's files (an autoencoder's weights) into a version's staging directory; null when it has none.
   ModelStore::FileWriter write_files;

@@ -429,7 +429,7 @@ absl::Status TrainingJobs::RunStages(const std::shared_ptr<Job>& job) {
   ModelManifest manifest = trained.manifest;
   manifest.name = job->request.model_name;
   MESHAE_ASSIGN_OR_RETURN(const std::shared_ptr<const StoredModel> published,
-                          store_->Publish(std::move(manifest), trained.basis, trained.write_files));
+                          store_->Publish(std::move(manifest), trained.basis_or_null(), trained.write_files));
   Finish(job, OperationState::kSucceeded, absl::OkStatus(), published->manifest.version);
   return absl::OkStatus();
 }

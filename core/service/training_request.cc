@@ -82,6 +82,18 @@ absl::Status CheckTrainingRequest(const TrainingRequest& request) {
     return absl::InvalidArgumentError(absl::StrCat("autoencoder options apply to learned kinds, not '",
                                                    std::string(kind.name), "'"));
   }
+  if (request.matcher_options_given && !kind.matcher_options) {
+    return absl::InvalidArgumentError(absl::StrCat("matcher options apply to the matcher kind, not '",
+                                                   std::string(kind.name), "'"));
+  }
+  if (!kind.needs_basis && (request.basis_options_given || request.k1 || request.k2 || request.maps)) {
+    return absl::InvalidArgumentError(absl::StrCat("kind '", std::string(kind.name),
+                                                   "' has no latent basis: k1, k2 and maps do not apply"));
+  }
+  if (kind.matcher_options) {
+    MESHAE_RETURN_IF_ERROR(CheckMatcherConfig(request.matcher));
+    MESHAE_RETURN_IF_ERROR(CheckMatcherTrainingOptions(request.matcher_training));
+  }
   if (kind.learned) {
     AutoencoderTrainingOptions training = request.training;
     training.distance_loss_weight = request.distance_loss_weight.value_or(0.0);
@@ -101,8 +113,15 @@ absl::StatusOr<ModelTrainingSpec> ResolveTraining(const TrainingRequest& request
   spec.dataset_label = request.dataset_label;
   MESHAE_ASSIGN_OR_RETURN(spec.split, ResolveSplit(request.split, dataset));
   const TrainingDefaults defaults = TrainingDefaultsFor(dataset.layout);
-  MESHAE_ASSIGN_OR_RETURN(spec.build, ResolveBasis(request, dataset, defaults));
-  if (KindInfo(request.kind).learned) MESHAE_RETURN_IF_ERROR(ResolveLearned(request, defaults, spec));
+  const ModelKindInfo& kind = KindInfo(request.kind);
+  if (kind.needs_basis) {
+    MESHAE_ASSIGN_OR_RETURN(spec.build, ResolveBasis(request, dataset, defaults));
+  }
+  if (kind.learned) MESHAE_RETURN_IF_ERROR(ResolveLearned(request, defaults, spec));
+  if (kind.matcher_options) {
+    spec.matcher = request.matcher;
+    spec.matcher_training = request.matcher_training;
+  }
   return spec;
 }
 

@@ -45,6 +45,11 @@ struct TrainingRequest {
   std::optional<int> latent_features;  // empty: the dataset's F (x k2 for global pooling)
   AutoencoderTrainingOptions training;
   std::optional<double> distance_loss_weight;  // empty: 0 with ground-truth maps, 10 otherwise (section 7)
+  // The matcher kind only: its network and training.
+  MatcherConfig matcher;
+  MatcherTrainingOptions matcher_training;
+  bool matcher_options_given = false;  // refused for another kind, as learned_options_given
+  bool basis_options_given = false;    // k1, k2 or maps were given: refused for a kind without a basis
   // Learned-kind settings were given (a front end sets this when its request carried any): refused for a kind that
   // is not learned, rather than silently ignored.
   bool learned_options_given = false;

@@ -385,12 +385,14 @@ void RemoveStaleStaging(const std::string& model_dir) {
 }
 
 // Fills `staging` with everything a version holds: the basis, the kind's files, then the manifest listing them.
-absl::Status WriteVersionContents(const std::string& staging, const ModelManifest& manifest, const SavedBasis& basis,
+absl::Status WriteVersionContents(const std::string& staging, const ModelManifest& manifest, const SavedBasis* basis,
                                   const ModelStore::FileWriter& write_files, int64_t max_file_bytes) {
   MESHAE_ASSIGN_OR_RETURN(const Json config, ParseObjectSection(manifest.config_json, "manifest config"));
   MESHAE_ASSIGN_OR_RETURN(const Json training, ParseObjectSection(manifest.training_json, "manifest training"));
   MESHAE_ASSIGN_OR_RETURN(const Json metrics, ParseObjectSection(manifest.metrics_json, "manifest metrics"));
-  MESHAE_RETURN_IF_ERROR(Annotate(WriteSavedBasis(basis, JoinPath(staging, "basis")), "writing the basis"));
+  if (basis != nullptr) {
+    MESHAE_RETURN_IF_ERROR(Annotate(WriteSavedBasis(*basis, JoinPath(staging, "basis")), "writing the basis"));
+  }
   if (write_files) MESHAE_RETURN_IF_ERROR(Annotate(write_files(staging), "writing the model files"));
   MESHAE_ASSIGN_OR_RETURN(const std::set<std::string> present, ListRegularFiles(staging));
   {
@@ -676,7 +678,7 @@ std::vector<RefusedVersion> ModelStore::Refused() const {
   return out;
 }
 
-absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Publish(ModelManifest manifest, const SavedBasis& basis,
+absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Publish(ModelManifest manifest, const SavedBasis* basis,
                                                                       const FileWriter& write_files) {
   MESHAE_RETURN_IF_ERROR(CheckModelName(manifest.name));
   if (manifest.kind.empty()) return absl::InvalidArgumentError("manifest kind is empty");
@@ -684,7 +686,7 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Publish(ModelMani
   MESHAE_RETURN_IF_ERROR(ParseObjectSection(manifest.config_json, "manifest config").status());
   MESHAE_RETURN_IF_ERROR(ParseObjectSection(manifest.training_json, "manifest training").status());
   MESHAE_RETURN_IF_ERROR(ParseObjectSection(manifest.metrics_json, "manifest metrics").status());
-  MESHAE_RETURN_IF_ERROR(CheckSavedBasis(basis));
+  if (basis != nullptr) MESHAE_RETURN_IF_ERROR(CheckSavedBasis(*basis));
   if (manifest.created_utc.empty()) manifest.created_utc = UtcTimestamp();
 
   std::lock_guard<std::mutex> publish_lock(publish_mutex_);
@@ -740,13 +742,13 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> ModelStore::Publish(ModelMani
 }
 
 absl::StatusOr<std::shared_ptr<const StoredModel>> WriteModelDirectory(const std::string& dir, ModelManifest manifest,
-                                                                        const SavedBasis& basis,
+                                                                        const SavedBasis* basis,
                                                                         const ModelStore::FileWriter& write_files,
                                                                         const ModelStoreOptions& options) {
   MESHAE_RETURN_IF_ERROR(CheckModelName(manifest.name));
   if (manifest.kind.empty()) return absl::InvalidArgumentError("manifest kind is empty");
   if (manifest.version < 1) return absl::InvalidArgumentError("manifest version must be >= 1");
-  MESHAE_RETURN_IF_ERROR(CheckSavedBasis(basis));
+  if (basis != nullptr) MESHAE_RETURN_IF_ERROR(CheckSavedBasis(*basis));
   if (manifest.created_utc.empty()) manifest.created_utc = UtcTimestamp();
   std::string target = dir;
   while (target.size() > 1 && target.back() == '/') target.pop_back();
@@ -788,12 +790,18 @@ absl::StatusOr<std::shared_ptr<const StoredModel>> LoadModelDirectory(const std:
                                                                        const ModelStoreOptions& options) {
   std::map<std::string, ListedFile> files;
   MESHAE_ASSIGN_OR_RETURN(ModelManifest manifest, ReadAndVerifyModelDirectory(dir, options, &files));
-  absl::StatusOr<SavedBasis> basis = ReadSavedBasis(JoinPath(dir, "basis"), options.basis_read);
-  if (!basis.ok()) return Annotate(basis.status(), absl::StrCat(dir, ": basis"));
   auto model = std::make_shared<StoredModel>();
+  // A version without basis/ (a kind that needs none, such as a matcher) loads with a null basis; whether its kind
+  // may lack one is for check_loaded (the kind's loader) to say. Every file is listed, so listing says presence.
+  const bool has_basis = std::any_of(files.begin(), files.end(),
+                                     [](const auto& entry) { return entry.first.rfind("basis/", 0) == 0; });
+  if (has_basis) {
+    absl::StatusOr<SavedBasis> basis = ReadSavedBasis(JoinPath(dir, "basis"), options.basis_read);
+    if (!basis.ok()) return Annotate(basis.status(), absl::StrCat(dir, ": basis"));
+    model->basis = std::make_shared<const SavedBasis>(std::move(*basis));
+  }
   model->manifest = std::move(manifest);
   model->directory = dir;
-  model->basis = std::make_shared<const SavedBasis>(std::move(*basis));
   model->files = std::move(files);
   if (options.check_loaded) {
     if (absl::Status s = options.check_loaded(*model); !s.ok()) return Annotate(s, dir);

@@ -4,7 +4,8 @@
 //       manifest.json                 {"format": "meshae-model", "format_version": 2, "name", "version", "kind",
 //                                      "created_utc", "config": {...}, "training": {...}, "metrics": {...},
 //                                      "files": [{"path", "bytes", "xxh3_128"}], "manifest_xxh3_128"}
-//       basis/                        the SavedBasis (core/model/saved_basis.h) of the model
+//       basis/                        the SavedBasis (core/model/saved_basis.h) of the model; absent for a kind
+//                                     that has none (a learned matcher)
 //       ...                           kind-specific files (e.g. weights for an autoencoder), all listed in "files"
 //
 // Publishing writes a complete version into a staging directory next to the model's directory, fsyncs it and
@@ -62,7 +63,7 @@ struct ListedFile {
 struct StoredModel {
   ModelManifest manifest;
   std::string directory;                     // <store>/<name>/<version>
-  std::shared_ptr<const SavedBasis> basis;  // loaded from basis/
+  std::shared_ptr<const SavedBasis> basis;  // loaded from basis/; null for a version without one (a matcher)
   std::map<std::string, ListedFile> files;  // relative path -> what manifest.json recorded for it
 };
 
@@ -111,11 +112,16 @@ class ModelStore {
 
   // Writes a new version of `manifest.name` (its version is assigned: one above the highest existing directory
   // number) and loads it. `write_files(dir)` writes the kind-specific files into the staging directory `dir`;
-  // the basis is written to dir/basis by this call; the manifest's file list and checksums are computed here.
+  // the basis (null: none, for a kind that needs none) is written to dir/basis by this call; the manifest's file
+  // list and checksums are computed here.
   // On any error nothing becomes visible. Returns the published, loaded version.
   using FileWriter = std::function<absl::Status(const std::string& staging_dir)>;
-  absl::StatusOr<std::shared_ptr<const StoredModel>> Publish(ModelManifest manifest, const SavedBasis& basis,
+  absl::StatusOr<std::shared_ptr<const StoredModel>> Publish(ModelManifest manifest, const SavedBasis* basis,
                                                              const FileWriter& write_files = nullptr);
+  absl::StatusOr<std::shared_ptr<const StoredModel>> Publish(ModelManifest manifest, const SavedBasis& basis,
+                                                             const FileWriter& write_files = nullptr) {
+    return Publish(std::move(manifest), &basis, write_files);
+  }
 
   const std::string& root() const { return root_; }
 
@@ -154,9 +160,14 @@ absl::StatusOr<std::string> ManifestChecksum(const std::string& manifest_json);
 // previous model directory or empty (FailedPrecondition otherwise). To serve it, copy it to
 // <store>/<manifest.name>/<manifest.version>/. Returns the directory loaded back and verified.
 absl::StatusOr<std::shared_ptr<const StoredModel>> WriteModelDirectory(const std::string& dir, ModelManifest manifest,
-                                                                        const SavedBasis& basis,
+                                                                        const SavedBasis* basis,
                                                                         const ModelStore::FileWriter& write_files,
                                                                         const ModelStoreOptions& options = {});
+inline absl::StatusOr<std::shared_ptr<const StoredModel>> WriteModelDirectory(
+    const std::string& dir, ModelManifest manifest, const SavedBasis& basis,
+    const ModelStore::FileWriter& write_files = nullptr, const ModelStoreOptions& options = {}) {
+  return WriteModelDirectory(dir, std::move(manifest), &basis, write_files, options);
+}
 // OK when `dir` may be (re)written by WriteModelDirectory: it does not exist, is empty, or is a model directory
 // (its manifest.json has format "meshae-model"); FailedPrecondition naming it otherwise.
 absl::Status CheckReplaceableModelDirectory(const std::string& dir);

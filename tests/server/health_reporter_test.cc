@@ -35,7 +35,7 @@ class HealthReporterTest : public ::testing::Test {
   void Publish(const std::string& name) {
     ModelManifest manifest = trained_.manifest;
     manifest.name = name;
-    ASSERT_TRUE(store_->Publish(manifest, trained_.basis, trained_.write_files).ok());
+    ASSERT_TRUE(store_->Publish(manifest, trained_.basis_or_null(), trained_.write_files).ok());
   }
 
   meshae::testing::ScratchDir scratch_{"health_reporter_test"};

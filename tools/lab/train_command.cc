@@ -46,6 +46,12 @@ struct TrainOptions {
   double distance_weight = -1;        // -1: 0 with ground-truth maps, 10 otherwise (docs/design.md section 7)
   std::string augment_rotation;       // "", x, y or z
   BasisFlags basis;  // --maps empty: gt when the dataset has ground truth, else axiomatic
+  // --model matcher: the matcher's network and training (--epochs, --lr, --lr-step, --lr-gamma, --seed,
+  // --width, --blocks and the checkpoint flags apply to it too when given).
+  MatcherConfig matcher;
+  MatcherTrainingOptions matcher_training;
+  bool epochs_given = false, lr_given = false, lr_step_given = false, lr_gamma_given = false;
+  bool width_given = false, blocks_given = false;
 };
 
 std::string DefaultName(const std::string& out_dir) {
@@ -75,6 +81,24 @@ absl::StatusOr<TrainingRequest> MakeRequest(const TrainOptions& o) {
   r.training.checkpoint_dir = o.checkpoint_dir.empty() ? o.out_dir + ".checkpoints" : o.checkpoint_dir;
   MESHAE_ASSIGN_OR_RETURN(r.training.augment_rotation_axis, ParseRotationAxis(o.augment_rotation));
   if (o.distance_weight >= 0) r.distance_loss_weight = o.distance_weight;
+  r.basis_options_given = o.k1_given || o.k2_given || !o.basis.maps.empty();
+  if (r.kind == ModelKind::kMatcher) {
+    r.matcher = o.matcher;
+    r.matcher_training = o.matcher_training;
+    r.matcher.seed = o.training.seed;
+    r.matcher_training.seed = o.training.seed;
+    if (o.width_given) r.matcher.width = o.network.width;
+    if (o.blocks_given) r.matcher.blocks = o.network.blocks;
+    if (o.epochs_given) r.matcher_training.epochs = o.training.epochs;
+    if (o.lr_given) r.matcher_training.learning_rate = o.training.learning_rate;
+    if (o.lr_step_given) r.matcher_training.lr_step_epochs = o.training.lr_step_epochs;
+    if (o.lr_gamma_given) r.matcher_training.lr_gamma = o.training.lr_gamma;
+    r.matcher_training.checkpoint_dir = r.training.checkpoint_dir;
+    r.matcher_training.resume = o.training.resume;
+    r.matcher_training.checkpoint_every = 1;
+    r.matcher_training.matmul_precision = o.training.matmul_precision;
+    r.training = {};  // the autoencoder's options do not apply
+  }
   return r;
 }
 
@@ -103,7 +127,7 @@ int RunTrain(TrainOptions o) {
   trained->manifest.name = o.name.empty() ? DefaultName(o.out_dir) : o.name;
   trained->manifest.version = 1;
   absl::StatusOr<std::shared_ptr<const StoredModel>> written =
-      WriteModelDirectory(o.out_dir, trained->manifest, trained->basis, trained->write_files);
+      WriteModelDirectory(o.out_dir, trained->manifest, trained->basis_or_null(), trained->write_files);
   if (!written.ok()) return Fail(written.status(), o.out_dir);
 
   nlohmann::json out = {{"out", o.out_dir},
@@ -119,7 +143,7 @@ int RunTrain(TrainOptions o) {
   } else {
     std::cout << "wrote " << ModelKindName(spec->kind) << " model " << trained->manifest.name << " to " << o.out_dir << " in "
               << FormatDuration(total.Seconds());
-    if (trained->autoencoder != nullptr && !trained->training.epoch_losses.empty()) {
+    if ((trained->autoencoder != nullptr || trained->matcher != nullptr) && !trained->training.epoch_losses.empty()) {
       std::cout << " (" << trained->training.epochs_run << " epochs, final loss "
                 << trained->training.epoch_losses.back() << ")";
     }
@@ -182,9 +206,37 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
   AddMatmulPrecisionOption(cmd, &o->training.matmul_precision);
   cmd->add_flag("--json", o->json, "print a JSON report");
   AddBasisFlags(cmd, o->basis);
+  cmd->add_option("--shapes-per-step", o->matcher_training.shapes_per_step,
+                  "matcher: shapes per step, every pair of them in the loss (default 4)")
+      ->check(CLI::Range(2, 16));
+  cmd->add_option("--gradient-clip", o->matcher_training.gradient_clip,
+                  "matcher: largest gradient norm (default 1; 0: no clipping)")
+      ->check(CLI::Range(0.0, 1e9));
+  cmd->add_option("--coupling-weight", o->matcher_training.loss.coupling_weight,
+                  "matcher: weight of the spatial-spectral coupling term of Cao et al. 2023 (default 0: off)")
+      ->check(CLI::Range(0.0, 1e6));
+  cmd->add_option("--coupling-vertices", o->matcher_training.loss.coupling_vertices,
+                  "matcher: vertices per shape sampled for the coupling term (default 1000)")
+      ->check(CLI::Range(2, 1000000));
+  cmd->add_option("--matcher-k", o->matcher.k, "matcher: eigenfunctions of its functional maps (default 50)")
+      ->check(CLI::Range(1, 512));
+  cmd->add_option("--matcher-mu", o->matcher.mu, "matcher: weight of the resolvent term of its solve (default 100)")
+      ->check(CLI::Range(0.0, 1e9));
+  cmd->add_option("--matcher-features", o->matcher.features, "matcher: output features per vertex (default 128)")
+      ->check(CLI::Range(1, 4096));
+  cmd->add_option("--matcher-dropout", o->matcher.dropout_probability,
+                  "matcher: dropout probability in training (default 0.5; 0: off)")
+      ->check(CLI::Range(0.0, 0.99))
+      ->each([o](const std::string&) { o->matcher.dropout = o->matcher.dropout_probability > 0; });
   cmd->callback([o, cmd, &exit_code] {
     o->k1_given = cmd->count("--k1") > 0;
     o->k2_given = cmd->count("--k2") > 0;
+    o->epochs_given = cmd->count("--epochs") > 0;
+    o->lr_given = cmd->count("--lr") > 0;
+    o->lr_step_given = cmd->count("--lr-step") > 0;
+    o->lr_gamma_given = cmd->count("--lr-gamma") > 0;
+    o->width_given = cmd->count("--width") > 0;
+    o->blocks_given = cmd->count("--blocks") > 0;
     exit_code = RunTrain(*o);
   });
 }

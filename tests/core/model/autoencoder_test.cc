@@ -117,7 +117,7 @@ class AutoencoderTest : public ::testing::Test {
     MESHAE_ASSIGN_OR_RETURN(TrainedModel trained, TrainModel(dataset, spec, *cache_));
     trained.manifest.name = "tiny";
     trained.manifest.version = 1;
-    MESHAE_RETURN_IF_ERROR(WriteModelDirectory(dir, trained.manifest, trained.basis, trained.write_files).status());
+    MESHAE_RETURN_IF_ERROR(WriteModelDirectory(dir, trained.manifest, trained.basis_or_null(), trained.write_files).status());
     return trained;
   }
   // The message a fresh model's training fails with under `options` (empty when it trains).

@@ -12,20 +12,25 @@ namespace meshae {
 namespace {
 
 TEST(ModelKindsTest, EveryKindIsItsOwnEntryAndParsesBackFromItsName) {
-  ASSERT_EQ(ModelKinds().size(), 3u);
+  ASSERT_EQ(ModelKinds().size(), 4u);
   for (size_t i = 0; i < ModelKinds().size(); ++i) {
     const ModelKindInfo& k = ModelKinds()[i];
     EXPECT_EQ(static_cast<size_t>(k.kind), i) << k.name;  // enum order, so KindInfo is an index
     EXPECT_EQ(&KindInfo(k.kind), &k);
     EXPECT_EQ(ParseModelKind(k.name).value(), k.kind);
     EXPECT_NE(k.train, nullptr) << k.name;
-    EXPECT_TRUE(k.serves_codes) << k.name;
-    EXPECT_NE(k.load, nullptr) << k.name;
-    EXPECT_NE(k.arithmetic, nullptr) << k.name;
+    // Every kind serves something: codes through its codec loader, or matches through its matcher loader.
+    EXPECT_TRUE(k.serves_codes || k.serves_matches) << k.name;
+    EXPECT_EQ(k.serves_codes, k.load != nullptr) << k.name;
+    EXPECT_EQ(k.serves_codes, k.arithmetic != nullptr) << k.name;
+    EXPECT_EQ(k.serves_matches, k.load_matcher != nullptr) << k.name;
     EXPECT_FALSE(k.summary.empty());
   }
   EXPECT_EQ(ModelKindName(ModelKind::kGlobalPooling), "global-pooling");
-  EXPECT_EQ(ModelKindNames(), "linear, autoencoder, global-pooling");
+  EXPECT_EQ(ModelKindNames(), "linear, autoencoder, global-pooling, matcher");
+  EXPECT_FALSE(KindInfo(ModelKind::kMatcher).needs_basis);
+  EXPECT_TRUE(KindInfo(ModelKind::kMatcher).matcher_options);
+  EXPECT_FALSE(KindInfo(ModelKind::kMatcher).serves_codes);
   EXPECT_TRUE(KindInfo(ModelKind::kAutoencoder).learned);
   EXPECT_FALSE(KindInfo(ModelKind::kLinear).learned);
   EXPECT_TRUE(KindInfo(ModelKind::kLinear).decoder_detail);

@@ -293,7 +293,7 @@ TEST_F(ServiceTest, AVersionDirectoryFilledAgainIsServedByItsNewContent) {
   TrainedModel trained = TrainModel(dataset, ResolveTraining(other, dataset).value(), *cache_).value();
   trained.manifest.name = "refilled";
   trained.manifest.version = 1;
-  ASSERT_TRUE(WriteModelDirectory(version_dir, trained.manifest, trained.basis, trained.write_files).ok());
+  ASSERT_TRUE(WriteModelDirectory(version_dir, trained.manifest, trained.basis_or_null(), trained.write_files).ok());
   ASSERT_TRUE(store_->Rescan().ok());
 
   // Served by what is on disk now, not by the codec cached for the removed content.

@@ -1,0 +1,194 @@
+#include "core/model/matcher_training.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <numeric>
+
+#include <spdlog/spdlog.h>
+
+#include "absl/strings/str_cat.h"
+#include "core/common/status_macros.h"
+#include "core/common/timer.h"
+#include "core/model/autoencoder_training.h"
+#include "core/nn/torch_runtime.h"
+#include "core/nn/training_checkpoint.h"
+
+namespace meshae {
+
+absl::Status CheckMatcherTrainingOptions(const MatcherTrainingOptions& o) {
+  if (o.epochs < 1 || o.epochs > kMaxTrainingEpochs) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("epochs: need 1 <= epochs <= ", kMaxTrainingEpochs, ", got ", o.epochs));
+  }
+  if (o.shapes_per_step < 2 || o.shapes_per_step > 16) {
+    return absl::InvalidArgumentError(absl::StrCat("shapes_per_step: need 2..16, got ", o.shapes_per_step));
+  }
+  if (!(o.learning_rate > 0) || !std::isfinite(o.learning_rate)) {
+    return absl::InvalidArgumentError(absl::StrCat("learning_rate: must be finite and > 0, got ", o.learning_rate));
+  }
+  if (o.lr_step_epochs < 0) {
+    return absl::InvalidArgumentError(absl::StrCat("lr_step_epochs: must be >= 0, got ", o.lr_step_epochs));
+  }
+  if (!(o.lr_gamma > 0) || !std::isfinite(o.lr_gamma)) {
+    return absl::InvalidArgumentError(absl::StrCat("lr_gamma: must be finite and > 0, got ", o.lr_gamma));
+  }
+  if (!(o.gradient_clip >= 0) || !std::isfinite(o.gradient_clip)) {
+    return absl::InvalidArgumentError(absl::StrCat("gradient_clip: must be finite and >= 0, got ", o.gradient_clip));
+  }
+  MESHAE_RETURN_IF_ERROR(CheckMatcherLossOptions(o.loss));
+  if (o.checkpoint_every < 1) return absl::InvalidArgumentError("checkpoint_every: must be >= 1");
+  if (o.threads < 0) return absl::InvalidArgumentError(absl::StrCat("threads: must be >= 0, got ", o.threads));
+  if (o.resume && o.checkpoint_dir.empty()) return absl::InvalidArgumentError("resume needs a checkpoint directory");
+  return absl::OkStatus();
+}
+
+std::vector<std::vector<int>> MatcherEpochGroups(const std::vector<std::string>& categories, int shapes_per_step,
+                                                 std::mt19937_64& generator) {
+  std::map<std::string, std::vector<int>> by_category;  // ordered: the groups do not depend on hashing
+  for (int i = 0; i < static_cast<int>(categories.size()); ++i) by_category[categories[i]].push_back(i);
+  std::vector<std::vector<int>> groups;
+  for (auto& [category, members] : by_category) {
+    if (members.size() < 2) continue;
+    std::shuffle(members.begin(), members.end(), generator);
+    for (size_t start = 0; start < members.size(); start += shapes_per_step) {
+      const size_t end = std::min(members.size(), start + shapes_per_step);
+      std::vector<int> group(members.begin() + start, members.begin() + end);
+      if (group.size() == 1) {
+        std::uniform_int_distribution<size_t> pick(0, start - 1);  // start >= 2 here: another of the category
+        group.push_back(members[pick(generator)]);
+      }
+      groups.push_back(std::move(group));
+    }
+  }
+  std::shuffle(groups.begin(), groups.end(), generator);
+  return groups;
+}
+
+namespace {
+
+double LearningRate(const MatcherTrainingOptions& o, int epoch) {
+  if (o.lr_step_epochs <= 0) return o.learning_rate;
+  return o.learning_rate * std::pow(o.lr_gamma, (epoch - 1) / o.lr_step_epochs);
+}
+
+absl::Status CheckShapes(const MatcherNetwork& network, const std::vector<MatcherTrainingShape>& shapes) {
+  const MatcherConfig& c = network->config();
+  for (const MatcherTrainingShape& s : shapes) {
+    const MatcherShape& m = s.shape;
+    if (!m.input.defined() || m.input.dim() != 2 || m.input.size(1) != c.wks_energies ||
+        m.input.size(0) != m.ops.num_vertices() || m.projection.size(0) != c.k || m.ops.k() != c.k_eig) {
+      return absl::InvalidArgumentError(absl::StrCat("matcher training shape ", s.name,
+                                                     " was not prepared for this network's configuration"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::vector<MatcherTrainingShape>& shapes,
+                                            const MatcherTrainingOptions& options,
+                                            const TrainingProgressCallback& progress) {
+  MESHAE_RETURN_IF_ERROR(CheckMatcherTrainingOptions(options));
+  MESHAE_RETURN_IF_ERROR(CheckShapes(network, shapes));
+  std::vector<std::string> categories;
+  for (const MatcherTrainingShape& s : shapes) categories.push_back(s.category);
+  {
+    std::mt19937_64 probe(0);
+    if (MatcherEpochGroups(categories, options.shapes_per_step, probe).empty()) {
+      return absl::InvalidArgumentError("matcher training needs a category with at least two shapes");
+    }
+  }
+  if (options.threads > 0) nn::ConfigureTorchThreads(options.threads);
+  const nn::ScopedMatmulPrecision precision(options.matmul_precision);
+
+  torch::optim::Adam optimizer(network->parameters(), torch::optim::AdamOptions(options.learning_rate));
+  TrainingReport report;
+  int start_epoch = 1;
+  if (!options.checkpoint_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(options.checkpoint_dir, ec);
+    if (ec) return absl::InternalError(absl::StrCat("cannot create ", options.checkpoint_dir, ": ", ec.message()));
+    if (options.resume) {
+      MESHAE_ASSIGN_OR_RETURN(const int done,
+                              nn::LoadTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, nullptr));
+      report.resumed_from_epoch = done;
+      start_epoch = done + 1;
+      if (done > 0) spdlog::info("matcher training: resumed after epoch {} from {}", done, options.checkpoint_dir);
+    }
+  }
+
+  // The number of groups is the same every epoch (it depends only on the category sizes).
+  std::mt19937_64 counter(0);
+  const int64_t steps_per_epoch = static_cast<int64_t>(MatcherEpochGroups(categories, options.shapes_per_step, counter).size());
+  const int64_t total_steps = steps_per_epoch * std::max(0, options.epochs - start_epoch + 1);
+  Stopwatch watch;
+  int64_t step = 0;
+  network->train();
+  absl::Status stopped;
+  for (int epoch = start_epoch; epoch <= options.epochs && stopped.ok(); ++epoch) {
+    const double lr = LearningRate(options, epoch);
+    for (auto& group : optimizer.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+    // Everything random in an epoch derives from (seed, epoch): a resumed run repeats the epochs it replaces.
+    torch::manual_seed(options.seed * 1000003 + epoch);
+    std::mt19937_64 generator(options.seed * 7919 + epoch);
+    const std::vector<std::vector<int>> groups = MatcherEpochGroups(categories, options.shapes_per_step, generator);
+    double epoch_sum = 0;
+    int64_t epoch_steps = 0;
+    for (const std::vector<int>& group : groups) {
+      std::vector<const MatcherShape*> members;
+      for (int i : group) members.push_back(&shapes[i].shape);
+      double loss_value = 0;
+      try {
+        optimizer.zero_grad();
+        const torch::Tensor loss = MatcherLoss(network, members, options.loss, &generator);
+        loss.backward();
+        if (options.gradient_clip > 0) torch::nn::utils::clip_grad_norm_(network->parameters(), options.gradient_clip);
+        optimizer.step();
+        loss_value = loss.item<double>();
+      } catch (const c10::Error& e) {
+        stopped = absl::InternalError(absl::StrCat("matcher training step on ", shapes[group.front()].name, " and ",
+                                                   group.size() - 1, " more: ", e.what_without_backtrace()));
+        break;
+      }
+      if (!std::isfinite(loss_value)) {
+        stopped = absl::InternalError(absl::StrCat("matcher training diverged: loss ", loss_value, " in epoch ", epoch));
+        break;
+      }
+      ++step;
+      ++epoch_steps;
+      epoch_sum += loss_value;
+      if (progress) {
+        TrainingProgress p;
+        p.epoch = epoch;
+        p.epochs = options.epochs;
+        p.step = step;
+        p.total_steps = total_steps;
+        p.loss = loss_value;
+        p.epoch_loss = epoch_sum / epoch_steps;
+        p.learning_rate = lr;
+        p.elapsed_seconds = watch.Seconds();
+        p.eta_seconds = p.elapsed_seconds / step * (total_steps - step);
+        if (absl::Status s = progress(p); !s.ok()) {
+          stopped = s;
+          break;
+        }
+      }
+    }
+    if (!stopped.ok()) break;
+    report.epoch_losses.push_back(epoch_sum / std::max<int64_t>(1, epoch_steps));
+    ++report.epochs_run;
+    if (!options.checkpoint_dir.empty() && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
+      stopped = nn::SaveTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, nullptr, epoch);
+    }
+  }
+  network->eval();
+  MESHAE_RETURN_IF_ERROR(stopped);
+  report.seconds = watch.Seconds();
+  report.seconds_per_step = step > 0 ? report.seconds / step : 0;
+  return report;
+}
+
+}  // namespace meshae

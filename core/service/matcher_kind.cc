@@ -1,0 +1,118 @@
+#include "core/service/matcher_kind.h"
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "core/common/file_util.h"
+#include "core/common/status_macros.h"
+#include "core/mesh/normalization.h"
+
+namespace meshae {
+namespace {
+
+using Json = nlohmann::json;
+
+constexpr int64_t kMaxMatcherWeightsBytes = int64_t{1} << 30;
+
+TrainingProgressCallback MatcherStageProgress(const ModelTrainingCallback& progress) {
+  return [progress](const TrainingProgress& p) -> absl::Status {
+    if (!progress) return absl::OkStatus();
+    ModelTrainingProgress m;
+    m.stage = "training";
+    m.step = p.step;
+    m.total = p.total_steps;
+    m.epoch = p.epoch;
+    m.epochs = p.epochs;
+    m.loss = p.loss;
+    m.epoch_loss = p.epoch_loss;
+    m.eta_seconds = p.eta_seconds;
+    return progress(m);
+  };
+}
+
+}  // namespace
+
+std::string MatcherTrainingOptionsJson(const MatcherTrainingOptions& o) {
+  const Json j = {{"epochs", o.epochs},
+                  {"shapes_per_step", o.shapes_per_step},
+                  {"learning_rate", o.learning_rate},
+                  {"lr_step_epochs", o.lr_step_epochs},
+                  {"lr_gamma", o.lr_gamma},
+                  {"gradient_clip", o.gradient_clip},
+                  {"coupling_weight", o.loss.coupling_weight},
+                  {"coupling_vertices", o.loss.coupling_vertices},
+                  {"coupling_temperature", o.loss.coupling_temperature},
+                  {"seed", o.seed},
+                  {"matmul_precision", std::string(nn::MatmulPrecisionName(o.matmul_precision))}};
+  return j.dump();
+}
+
+absl::StatusOr<TrainedModel> TrainMatcherKind(const KindTrainingInput& input) {
+  const ModelTrainingSpec& spec = input.spec;
+  MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<LearnedMatcher> matcher, LearnedMatcher::Create(spec.matcher));
+  const MeshOperatorOptions op_options = matcher->OperatorOptions({}, std::max(1, spec.build.threads));
+  std::vector<MatcherTrainingShape> shapes;
+  shapes.reserve(input.split.train.size());
+  Json categories = Json::object();
+  for (size_t i = 0; i < input.split.train.size(); ++i) {
+    const int index = input.split.train[i];
+    const DatasetShape& info = input.dataset.shapes[index];
+    if (input.progress) {
+      ModelTrainingProgress p;
+      p.stage = "operators";
+      p.step = static_cast<int64_t>(i) + 1;
+      p.total = static_cast<int64_t>(input.split.train.size());
+      p.item = info.name;
+      MESHAE_RETURN_IF_ERROR(input.progress(p));
+    }
+    MESHAE_ASSIGN_OR_RETURN(TriMesh mesh, LoadShapeMesh(input.dataset, index, spec.build.mesh_read));
+    MESHAE_RETURN_IF_ERROR(Annotate(NormalizeArea(mesh).status(), info.name));
+    absl::StatusOr<std::shared_ptr<const MeshOperators>> ops = input.cache.GetOrCompute(mesh, op_options);
+    if (!ops.ok()) return Annotate(ops.status(), info.name);
+    absl::StatusOr<MatcherShape> shape = PrepareMatcherShape(**ops, spec.matcher);
+    if (!shape.ok()) return Annotate(shape.status(), info.name);
+    shapes.push_back({info.name, info.category, *std::move(shape)});
+    categories[info.category] = categories.value(info.category, 0) + 1;
+  }
+  TrainedModel out;
+  out.matcher = matcher;
+  MESHAE_ASSIGN_OR_RETURN(out.training, TrainMatcher(matcher->network(), shapes, spec.matcher_training,
+                                                     MatcherStageProgress(input.progress)));
+  Json config = Json::parse(matcher->ConfigJson());
+  Json training = {{"dataset", spec.dataset_label},
+                   {"split", spec.split},
+                   {"shapes", shapes.size()},
+                   {"categories", categories},
+                   {"labels_read", false},
+                   {"options", Json::parse(MatcherTrainingOptionsJson(spec.matcher_training))},
+                   {"epoch_losses", out.training.epoch_losses},
+                   {"epochs_run", out.training.epochs_run},
+                   {"resumed_from_epoch", out.training.resumed_from_epoch},
+                   {"training_seconds", out.training.seconds},
+                   {"seconds_per_step", out.training.seconds_per_step},
+                   {"seconds", out.training.seconds}};
+  Json metrics = Json::object();
+  if (!out.training.epoch_losses.empty()) metrics["final_training_loss"] = out.training.epoch_losses.back();
+  out.write_files = [matcher](const std::string& dir) -> absl::Status {
+    return WriteFileAtomically(absl::StrCat(dir, "/", kMatcherWeightsFile), matcher->SerializeWeights());
+  };
+  out.manifest.config_json = config.dump();
+  out.manifest.training_json = training.dump();
+  out.manifest.metrics_json = metrics.dump();
+  return out;
+}
+
+absl::StatusOr<std::shared_ptr<const LearnedMatcher>> LoadMatcherKind(const StoredModel& stored) {
+  if (stored.manifest.kind != "matcher") {
+    return absl::FailedPreconditionError(absl::StrCat(stored.directory, " is a ", stored.manifest.kind,
+                                                      " model, not a matcher"));
+  }
+  const std::string path = absl::StrCat(stored.directory, "/", kMatcherWeightsFile);
+  absl::StatusOr<std::string> bytes = ReadListedModelFile(stored, kMatcherWeightsFile, kMaxMatcherWeightsBytes);
+  if (!bytes.ok()) return Annotate(bytes.status(), path);
+  absl::StatusOr<std::shared_ptr<LearnedMatcher>> matcher = LearnedMatcher::Load(stored.manifest.config_json, *bytes);
+  if (!matcher.ok()) return Annotate(matcher.status(), path);
+  return std::shared_ptr<const LearnedMatcher>(*std::move(matcher));
+}
+
+}  // namespace meshae

@@ -1,0 +1,232 @@
+// The learned matcher end to end, with no label read in training: trained through the pipeline on a synthetic
+// collection, its loss falls and its maps beat the untrained network's on the collection's ground truth; it
+// resumes from its checkpoint; it is stored without a basis, loads back bit for bit, and LatentService matches
+// with it (method "learned" by default for a matcher model), refusing what it cannot do with a clear error.
+#include <cmath>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/data/dataset.h"
+#include "core/data/dataset_ground_truth.h"
+#include "core/data/synthetic_collection.h"
+#include "core/mesh/normalization.h"
+#include "core/mesh/primitives.h"
+#include "core/service/codec_loader.h"
+#include "core/service/latent_service.h"
+#include "core/service/matcher_kind.h"
+#include "core/service/model_trainer.h"
+#include "core/service/training_request.h"
+#include "core/spectral/operator_cache.h"
+#include "core/store/model_store.h"
+#include "tests/testing/scratch_dir.h"
+
+namespace meshae {
+namespace {
+
+MatcherConfig TinyMatcher() {
+  MatcherConfig c;
+  c.k = 20;
+  c.wks_energies = 32;
+  c.width = 32;
+  c.blocks = 2;
+  c.features = 32;
+  c.dropout = false;
+  c.seed = 5;
+  return c;
+}
+
+TrainingRequest MatcherRequest(int epochs, const std::string& checkpoint_dir = "") {
+  TrainingRequest r;
+  r.kind = ModelKind::kMatcher;
+  r.dataset_label = "synthetic";
+  r.matcher = TinyMatcher();
+  r.matcher_training.epochs = epochs;
+  r.matcher_training.shapes_per_step = 3;
+  r.matcher_training.learning_rate = 2e-3;
+  r.matcher_training.lr_step_epochs = 0;
+  r.matcher_training.checkpoint_dir = checkpoint_dir;
+  r.matcher_options_given = true;
+  return r;
+}
+
+class MatcherKindTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    scratch_ = new testing::ScratchDir("matcher_kind_test");
+    SyntheticCollectionOptions options;
+    options.categories = {ShapeCategory::kQuadruped, ShapeCategory::kWorm};
+    options.shapes_per_category = 6;
+    options.min_vertices = 400;
+    options.max_vertices = 520;
+    options.num_landmarks = 100;
+    ASSERT_TRUE(WriteSyntheticCollection(GenerateSyntheticCollection(options).value(), scratch_->Sub("data")).ok());
+    dataset_ = new Dataset(LoadDataset(scratch_->Sub("data")).value());
+    cache_ = new OperatorCache();
+    const ModelTrainingSpec spec = ResolveTraining(MatcherRequest(40), *dataset_).value();
+    trained_ = new TrainedModel(TrainModel(*dataset_, spec, *cache_).value());
+  }
+  static void TearDownTestSuite() {
+    delete trained_;
+    delete cache_;
+    delete dataset_;
+    delete scratch_;
+  }
+
+  // Mean distance (in the area-normalised frame of the source) between the matched and the true source vertex of
+  // every ground-truth pair, over every ordered pair of shapes of a category (train and test shapes).
+  static double MeanGroundTruthError(const LearnedMatcher& matcher, const LearnedMatchOptions& options) {
+    std::vector<TriMesh> meshes;
+    std::vector<std::shared_ptr<const MeshOperators>> ops;
+    for (int s = 0; s < static_cast<int>(dataset_->shapes.size()); ++s) {
+      TriMesh mesh = LoadShapeMesh(*dataset_, s).value();
+      EXPECT_TRUE(NormalizeArea(mesh).ok());
+      ops.push_back(cache_->GetOrCompute(mesh, matcher.OperatorOptions(options)).value());
+      meshes.push_back(std::move(mesh));
+    }
+    double sum = 0;
+    int count = 0;
+    for (int a = 0; a < static_cast<int>(meshes.size()); ++a) {
+      for (int b = 0; b < static_cast<int>(meshes.size()); ++b) {
+        if (a == b || dataset_->shapes[a].category != dataset_->shapes[b].category) continue;
+        const LearnedMatch m = matcher.Match(meshes[a], *ops[a], meshes[b], *ops[b], options).value();
+        const CorrespondingVertices truth = GroundTruthPairs(*dataset_, a, b, meshes[a], meshes[b]).value();
+        for (size_t k = 0; k < truth.target_vertices.size(); ++k) {
+          const int predicted = m.target_to_source[truth.target_vertices[k]];
+          sum += (meshes[a].V.row(predicted) - meshes[a].V.row(truth.source_vertices[k])).norm();
+          ++count;
+        }
+      }
+    }
+    return sum / count;
+  }
+
+  static testing::ScratchDir* scratch_;
+  static Dataset* dataset_;
+  static OperatorCache* cache_;
+  static TrainedModel* trained_;
+};
+testing::ScratchDir* MatcherKindTest::scratch_ = nullptr;
+Dataset* MatcherKindTest::dataset_ = nullptr;
+OperatorCache* MatcherKindTest::cache_ = nullptr;
+TrainedModel* MatcherKindTest::trained_ = nullptr;
+
+TEST_F(MatcherKindTest, TrainingWithoutLabelsLowersTheLossAndBeatsTheUntrainedNetwork) {
+  ASSERT_NE(trained_->matcher, nullptr);
+  EXPECT_FALSE(trained_->basis.has_value());
+  const std::vector<double>& losses = trained_->training.epoch_losses;
+  ASSERT_EQ(losses.size(), 40u);
+  EXPECT_LT(losses.back(), 0.7 * losses.front()) << losses.front() << " -> " << losses.back();
+
+  // Same seed, so the same initial weights as the training started from.
+  const std::shared_ptr<LearnedMatcher> untrained = LearnedMatcher::Create(TinyMatcher()).value();
+  LearnedMatchOptions raw;
+  raw.zoomout_k_end = 0;  // the learned functional map's own point maps
+  const double before = MeanGroundTruthError(*untrained, raw);
+  const double after = MeanGroundTruthError(*trained_->matcher, raw);
+  EXPECT_LT(after, 0.7 * before) << "untrained " << before << ", trained " << after;
+  // Refinement keeps the advantage.
+  LearnedMatchOptions refined;
+  refined.zoomout_k_end = 60;
+  refined.zoomout_samples = 200;
+  const double refined_before = MeanGroundTruthError(*untrained, refined);
+  const double refined_after = MeanGroundTruthError(*trained_->matcher, refined);
+  EXPECT_LT(refined_after, 0.7 * refined_before) << "untrained " << refined_before << ", trained " << refined_after;
+}
+
+TEST_F(MatcherKindTest, AStoppedTrainingResumesFromItsCheckpoint) {
+  const std::string dir = scratch_->Sub("checkpoints");
+  const TrainedModel first = TrainModel(*dataset_, ResolveTraining(MatcherRequest(2, dir), *dataset_).value(), *cache_).value();
+  EXPECT_EQ(first.training.epochs_run, 2);
+  TrainingRequest more = MatcherRequest(4, dir);
+  more.matcher_training.resume = true;
+  const TrainedModel resumed = TrainModel(*dataset_, ResolveTraining(more, *dataset_).value(), *cache_).value();
+  EXPECT_EQ(resumed.training.resumed_from_epoch, 2);
+  EXPECT_EQ(resumed.training.epochs_run, 2);
+  // The same four epochs in one run give the same weights (the epochs' randomness derives from seed and epoch).
+  const TrainedModel straight =
+      TrainModel(*dataset_, ResolveTraining(MatcherRequest(4), *dataset_).value(), *cache_).value();
+  EXPECT_EQ(resumed.matcher->SerializeWeights().size(), straight.matcher->SerializeWeights().size());
+  const std::vector<torch::Tensor> a = resumed.matcher->network()->parameters();
+  const std::vector<torch::Tensor> b = straight.matcher->network()->parameters();
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::allclose(a[i], b[i], 1e-4, 1e-5)) << i;
+}
+
+TEST_F(MatcherKindTest, RequestsThatDoNotApplyToTheMatcherAreRefused) {
+  TrainingRequest with_k1 = MatcherRequest(1);
+  with_k1.k1 = 30;
+  EXPECT_EQ(ResolveTraining(with_k1, *dataset_).status().code(), absl::StatusCode::kInvalidArgument);
+  TrainingRequest with_maps = MatcherRequest(1);
+  with_maps.maps = PointMapSource::kAxiomatic;
+  EXPECT_EQ(ResolveTraining(with_maps, *dataset_).status().code(), absl::StatusCode::kInvalidArgument);
+  TrainingRequest to_linear = MatcherRequest(1);
+  to_linear.kind = ModelKind::kLinear;
+  const absl::Status s = ResolveTraining(to_linear, *dataset_).status();
+  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("matcher options"), std::string::npos) << s;
+  TrainingRequest bad = MatcherRequest(1);
+  bad.matcher_training.shapes_per_step = 1;
+  EXPECT_NE(ResolveTraining(bad, *dataset_).status().message().find("shapes_per_step"), std::string::npos);
+}
+
+TEST_F(MatcherKindTest, AStoredMatcherHasNoBasisLoadsBackAndServesLearnedMatches) {
+  std::unique_ptr<ModelStore> store = [] {
+    ModelStoreOptions options;
+    options.check_loaded = [](const StoredModel& m) { return CheckStoredModelLoads(m); };
+    return ModelStore::Open(scratch_->Sub("store"), options).value();
+  }();
+  ModelManifest manifest = trained_->manifest;
+  manifest.name = "tiny-matcher";
+  const std::shared_ptr<const StoredModel> stored =
+      store->Publish(manifest, trained_->basis_or_null(), trained_->write_files).value();
+  EXPECT_EQ(stored->basis, nullptr);
+  EXPECT_EQ(stored->manifest.kind, "matcher");
+  EXPECT_EQ(StoredModelKind(stored->manifest).value(), ModelKind::kMatcher);
+  const std::shared_ptr<const LearnedMatcher> loaded = LoadMatcherKind(*stored).value();
+  EXPECT_EQ(loaded->SerializeWeights(), trained_->matcher->SerializeWeights());
+
+  OperatorCache cache;
+  LatentService service(store.get(), &cache);
+  const TriMesh source = LoadShapeMesh(*dataset_, 0).value();
+  const TriMesh target = LoadShapeMesh(*dataset_, 1).value();
+  const MatchResult learned = service.Match(source, target, "tiny-matcher", 0, nullptr).value();
+  EXPECT_EQ(learned.method, "learned");
+  EXPECT_EQ(static_cast<int64_t>(learned.target_to_source.size()), target.num_vertices());
+  EXPECT_GE(learned.quality.orthogonality_error, 0);
+  EXPECT_EQ(service.Match(source, target, "tiny-matcher", 0, nullptr, MatchMethod::kAxiomatic).value().method,
+            "axiomatic");
+  EXPECT_EQ(service.Match(source, target, "", 0, nullptr, MatchMethod::kLearned).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(service.Match(source, target, "no-such-matcher", 0, nullptr).status().code(), absl::StatusCode::kNotFound);
+  // A matcher serves no codes, and says so.
+  const absl::Status encode = service.Encode("tiny-matcher", 0, source, "", nullptr).status();
+  EXPECT_EQ(encode.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(encode.message().find("matcher"), std::string::npos) << encode;
+  // A mesh the matcher cannot take (fewer vertices than its eigenbasis) is refused by name; the service goes on.
+  const absl::Status small = service.Match(MakeIcosphere(1), target, "tiny-matcher", 0, nullptr).status();
+  EXPECT_EQ(small.code(), absl::StatusCode::kInvalidArgument) << small;
+  EXPECT_NE(small.message().find("source mesh"), std::string::npos) << small;
+  EXPECT_TRUE(service.Match(source, target, "tiny-matcher", 0, nullptr).ok());
+  EXPECT_EQ(ParseMatchMethod("telepathy").status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST_F(MatcherKindTest, AMatcherWithDamagedWeightsOrConfigIsRefusedAtLoad) {
+  const std::shared_ptr<LearnedMatcher> m = LearnedMatcher::Create(TinyMatcher()).value();
+  std::string weights = m->SerializeWeights();
+  EXPECT_TRUE(LearnedMatcher::Load(m->ConfigJson(), weights).ok());
+  EXPECT_FALSE(LearnedMatcher::Load(m->ConfigJson(), weights.substr(0, weights.size() / 2)).ok());
+  EXPECT_EQ(LearnedMatcher::Load("{\"k\": -3}", weights).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(LearnedMatcher::Load("{\"input\": \"xyz\"}", weights).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(LearnedMatcher::Load("[1, 2]", weights).status().code(), absl::StatusCode::kInvalidArgument);
+  // Another width: the weights do not fit, named as such.
+  MatcherConfig wider = TinyMatcher();
+  wider.width = 48;
+  const std::shared_ptr<LearnedMatcher> w = LearnedMatcher::Create(wider).value();
+  EXPECT_FALSE(LearnedMatcher::Load(w->ConfigJson(), weights).ok());
+}
+
+}  // namespace
+}  // namespace meshae
