@@ -86,6 +86,9 @@ class MeshaeServiceImpl final : public meshae::v1::Meshae::CallbackService {
   absl::Status StartTraining(const meshae::v1::TrainRequest& request, TrainingRequest training,
                              meshae::v1::Operation* response) const;
   // A Train with resume_operation: the interrupted operation's recorded request, its data found again, resumed.
+  // maps "learned": the named matcher model's matcher into training.build (NotFound, or FailedPrecondition for a
+  // model without one).
+  absl::Status AttachMatcher(const meshae::v1::TrainRequest& request, TrainingRequest& training) const;
   absl::Status ResumeTraining(const meshae::v1::TrainRequest& request, meshae::v1::Operation* response) const;
 
   LatentService* latent_;

@@ -251,6 +251,12 @@ absl::StatusOr<TrainingRequest> TrainingRequestFromProto(const pb::TrainRequest&
     MESHAE_RETURN_IF_ERROR(NetworkFromProto(request.autoencoder(), r));
     MESHAE_RETURN_IF_ERROR(TrainingFromProto(request.autoencoder(), r));
   }
+  if (!request.matcher_model().empty() && !(r.maps && *r.maps == PointMapSource::kLearned)) {
+    return absl::InvalidArgumentError("matcher_model applies to maps \"learned\" only");
+  }
+  if (r.maps && *r.maps == PointMapSource::kLearned && request.matcher_model().empty()) {
+    return absl::InvalidArgumentError("maps \"learned\" needs matcher_model, the name of a matcher model");
+  }
   if (request.has_matcher()) {
     r.matcher_options_given = true;
     MESHAE_RETURN_IF_ERROR(MatcherFromProto(request.matcher(), r));

@@ -25,6 +25,17 @@ std::string RecordedRequest(const pb::TrainRequest& request) {
 
 }  // namespace
 
+absl::Status MeshaeServiceImpl::AttachMatcher(const pb::TrainRequest& request, TrainingRequest& training) const {
+  if (!training.maps || *training.maps != PointMapSource::kLearned) return absl::OkStatus();
+  MESHAE_ASSIGN_OR_RETURN(const LatentService::ServedModel served, latent_->Resolve(request.matcher_model(), 0));
+  if (served.matcher == nullptr) {
+    return absl::FailedPreconditionError(absl::StrCat("matcher_model ", request.matcher_model(), " is a ",
+                                                      served.stored->manifest.kind, " model, not a matcher"));
+  }
+  training.build.matcher = served.matcher;
+  return absl::OkStatus();
+}
+
 absl::Status MeshaeServiceImpl::ResumeTraining(const pb::TrainRequest& request, pb::Operation* response) const {
   MESHAE_ASSIGN_OR_RETURN(const OperationRecord record, jobs_->Resumable(request.resume_operation()));
   pb::TrainRequest recorded;
@@ -34,6 +45,7 @@ absl::Status MeshaeServiceImpl::ResumeTraining(const pb::TrainRequest& request, 
   // The recorded request passes the same translation and checks as a new one (this build may check more).
   MESHAE_ASSIGN_OR_RETURN(TrainingRequest training, TrainingRequestFromProto(recorded));
   MESHAE_RETURN_IF_ERROR(CheckTrainingRequest(training));
+  MESHAE_RETURN_IF_ERROR(AttachMatcher(recorded, training));
   TrainJobRequest job;
   job.model_name = request.name();
   job.resume_operation = record.status.id;
@@ -59,6 +71,7 @@ absl::Status MeshaeServiceImpl::ResumeTraining(const pb::TrainRequest& request, 
 absl::Status MeshaeServiceImpl::StartTraining(const pb::TrainRequest& request, TrainingRequest training,
                                               pb::Operation* response) const {
   if (!request.resume_operation().empty()) return ResumeTraining(request, response);
+  MESHAE_RETURN_IF_ERROR(AttachMatcher(request, training));
   TrainJobRequest job;
   job.model_name = request.name();
   job.training = std::move(training);

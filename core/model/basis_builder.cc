@@ -79,16 +79,32 @@ absl::StatusOr<std::map<std::string, BoundingBox>> CategoryBoxes(const Dataset& 
 }  // namespace
 
 const char* PointMapSourceName(PointMapSource source) {
-  return source == PointMapSource::kGroundTruth ? "gt" : "axiomatic";
+  switch (source) {
+    case PointMapSource::kGroundTruth:
+      return "gt";
+    case PointMapSource::kAxiomatic:
+      return "axiomatic";
+    case PointMapSource::kLearned:
+      return "learned";
+  }
+  return "?";
 }
 
 absl::StatusOr<PointMapSource> ParsePointMapSource(std::string_view name) {
   if (name == "gt") return PointMapSource::kGroundTruth;
   if (name == "axiomatic") return PointMapSource::kAxiomatic;
-  return absl::InvalidArgumentError(absl::StrCat("unknown map source '", std::string(name), "'; expected gt or axiomatic"));
+  if (name == "learned") return PointMapSource::kLearned;
+  return absl::InvalidArgumentError(absl::StrCat("unknown map source '", std::string(name.substr(0, 32)),
+                                                 "'; expected gt, axiomatic or learned"));
 }
 
 MeshOperatorOptions NetworkShapeOperatorOptions(const BasisBuildOptions& options) {
+  if (options.maps == PointMapSource::kLearned && options.matcher != nullptr) {
+    // The matcher's operators (eigenpairs and gradients) cover what the axiomatic links need too.
+    MeshOperatorOptions ops = options.matcher->OperatorOptions(options.learned_match, options.threads);
+    ops.k_eig = std::max(ops.k_eig, options.k1);
+    return ops;
+  }
   if (options.maps == PointMapSource::kAxiomatic) {
     MeshOperatorOptions ops = MatchingOperatorOptions(options.match, options.threads);
     ops.k_eig = std::max(ops.k_eig, options.k1);
@@ -118,6 +134,12 @@ absl::Status CheckBasisBuildOptions(const BasisBuildOptions& options) {
                                                    options.k1));
   }
   if (options.threads < 1) return absl::InvalidArgumentError(absl::StrCat("threads ", options.threads, " < 1"));
+  if (options.maps == PointMapSource::kLearned) {
+    if (options.matcher == nullptr) {
+      return absl::InvalidArgumentError("maps 'learned' needs a matcher (a matcher model by name or directory)");
+    }
+    MESHAE_RETURN_IF_ERROR(CheckLearnedMatchOptions(options.learned_match));
+  }
   return absl::OkStatus();
 }
 
@@ -201,6 +223,14 @@ absl::StatusOr<BuiltBasis> BuildLatentBasis(const Dataset& dataset, const std::v
     if (options.maps == PointMapSource::kGroundTruth && same_category) {
       ++report.ground_truth_edges;
       return DenseGroundTruthMap(dataset, target.dataset_index, source.dataset_index, target.mesh, source.mesh);
+    }
+    if (options.maps == PointMapSource::kLearned && same_category) {
+      ++report.learned_edges;
+      LearnedMatchOptions learned = options.learned_match;
+      learned.cancel = options.match.cancel;
+      MESHAE_ASSIGN_OR_RETURN(LearnedMatch match,
+                              options.matcher->Match(source.mesh, *source.ops, target.mesh, *target.ops, learned));
+      return std::move(match.target_to_source);
     }
     ++report.axiomatic_edges;
     MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch match,

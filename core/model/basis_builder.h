@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -16,6 +17,7 @@
 #include "core/data/dataset.h"
 #include "core/fmap/axiomatic_matching.h"
 #include "core/fmap/latent_basis.h"
+#include "core/model/learned_matcher.h"
 #include "core/model/saved_basis.h"
 #include "core/spectral/operator_cache.h"
 
@@ -25,8 +27,10 @@ enum class PointMapSource {
   kGroundTruth,  // the dataset's correspondence within a category; links between templates of different
                  // categories (no ground truth exists there) are matched axiomatically
   kAxiomatic,    // every edge matched with MatchAxiomatic (no labels needed)
+  kLearned,      // a learned matcher (BasisBuildOptions::matcher) within a category, no labels needed; links
+                 // between templates of different categories are matched axiomatically, as with kGroundTruth
 };
-const char* PointMapSourceName(PointMapSource source);  // "gt", "axiomatic"
+const char* PointMapSourceName(PointMapSource source);  // "gt", "axiomatic", "learned"
 // InvalidArgument naming the accepted values.
 absl::StatusOr<PointMapSource> ParsePointMapSource(std::string_view name);
 
@@ -46,6 +50,9 @@ struct BasisBuildOptions {
   // for DiffusionNet (128), with tangent frames and gradients.
   int template_k_eig = 128;
   MeshReadOptions mesh_read;
+  // maps kLearned: the matcher and how it matches (its ZoomOut). Required for kLearned, ignored otherwise.
+  std::shared_ptr<const LearnedMatcher> matcher;
+  LearnedMatchOptions learned_match;
   // Shared cache (a server's or a command's); null: a private one for this build.
   OperatorCache* cache = nullptr;
 };
@@ -53,7 +60,8 @@ struct BasisBuildOptions {
 // The largest k1 a build accepts: the eigensolves and the dense k1 x k1 blocks of the map network grow fast past it.
 inline constexpr int kMaxBasisSize = 512;
 
-// InvalidArgument naming the option: need 1 <= k2 <= k1 <= kMaxBasisSize, template_k_eig >= k1, threads >= 1.
+// InvalidArgument naming the option: need 1 <= k2 <= k1 <= kMaxBasisSize, template_k_eig >= k1, threads >= 1, a
+// matcher for learned maps.
 absl::Status CheckBasisBuildOptions(const BasisBuildOptions& options);
 
 struct BasisBuildProgress {
@@ -72,6 +80,7 @@ struct BasisBuildReport {
   int edges = 0;                         // directed
   int ground_truth_edges = 0;
   int axiomatic_edges = 0;
+  int learned_edges = 0;
   double consistency_error = 0;
   double clb_constraint_error = 0;
   // Joint CLB: the k1 smallest eigenvalues of W; category-aligned: each column's energy under W (unsorted;

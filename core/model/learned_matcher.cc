@@ -1,4 +1,5 @@
 #include "core/model/learned_matcher.h"
+#include "core/model/learned_matcher_internal.h"
 
 #include <algorithm>
 #include <cmath>
@@ -43,7 +44,10 @@ absl::Status CheckLearnedMatchOptions(const LearnedMatchOptions& o) {
   return absl::OkStatus();
 }
 
-LearnedMatcher::LearnedMatcher(const MatcherConfig& config) : config_(config), network_(config) { network_->eval(); }
+LearnedMatcher::LearnedMatcher(const MatcherConfig& config) : config_(config), impl_(std::make_shared<Impl>()) {
+  impl_->network = MatcherNetwork(config);
+  impl_->network->eval();
+}
 
 absl::StatusOr<std::shared_ptr<LearnedMatcher>> LearnedMatcher::Create(const MatcherConfig& config) {
   MESHAE_RETURN_IF_ERROR(CheckMatcherConfig(config));
@@ -105,12 +109,12 @@ absl::StatusOr<std::shared_ptr<LearnedMatcher>> LearnedMatcher::Load(std::string
                                                                      std::string_view weights) {
   MESHAE_ASSIGN_OR_RETURN(const MatcherConfig config, ParseMatcherConfig(config_json));
   std::shared_ptr<LearnedMatcher> matcher(new LearnedMatcher(config));
-  MESHAE_RETURN_IF_ERROR(nn::LoadParameters(*matcher->network_, weights));
-  matcher->network_->eval();
+  MESHAE_RETURN_IF_ERROR(nn::LoadParameters(*matcher->impl_->network, weights));
+  matcher->impl_->network->eval();
   return matcher;
 }
 
-std::string LearnedMatcher::SerializeWeights() const { return nn::SerializeParameters(*network_); }
+std::string LearnedMatcher::SerializeWeights() const { return nn::SerializeParameters(*impl_->network); }
 
 MeshOperatorOptions LearnedMatcher::OperatorOptions(const LearnedMatchOptions& options, int threads) const {
   MeshOperatorOptions o;
@@ -137,7 +141,7 @@ absl::StatusOr<LearnedMatchSide> LearnedMatcher::PrepareSide(const TriMesh& mesh
   side.zoomout_samples = options.zoomout_samples;
   try {
     torch::NoGradGuard no_grad;
-    const torch::Tensor features = network_->forward(shape);
+    const torch::Tensor features = impl_->network->forward(shape);
     side.coefficients = nn::ToEigen(torch::matmul(shape.projection, features));
     const torch::Tensor normalised =
         torch::nn::functional::normalize(features, torch::nn::functional::NormalizeFuncOptions().dim(1)).contiguous();

@@ -20,7 +20,7 @@
 #include "core/common/cancel_check.h"
 #include "core/fmap/nearest_neighbors.h"
 #include "core/mesh/tri_mesh.h"
-#include "core/model/matcher_network.h"
+#include "core/model/matcher_config.h"
 #include "core/spectral/mesh_operators.h"
 
 namespace meshae {
@@ -85,7 +85,6 @@ class LearnedMatcher {
   static absl::StatusOr<std::shared_ptr<LearnedMatcher>> Load(std::string_view config_json, std::string_view weights);
 
   const MatcherConfig& config() const { return config_; }
-  MatcherNetwork& network() { return network_; }
   std::string SerializeWeights() const;
   std::string ConfigJson() const;  // the keys Load reads (a JSON object)
 
@@ -105,8 +104,10 @@ class LearnedMatcher {
 
  private:
   explicit LearnedMatcher(const MatcherConfig& config);
+  friend struct LearnedMatcherAccess;  // core/model/learned_matcher_internal.h: the trainer's way to the network
+  struct Impl;
   MatcherConfig config_;
-  mutable MatcherNetwork network_{nullptr};  // inference only (eval mode, no gradients): safe to share
+  std::shared_ptr<Impl> impl_;
 };
 
 }  // namespace meshae

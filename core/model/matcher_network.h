@@ -12,27 +12,12 @@
 #include <torch/torch.h>
 
 #include "absl/status/statusor.h"
+#include "core/model/matcher_config.h"
 #include "core/nn/diffusion_net.h"
 #include "core/nn/operator_tensors.h"
 #include "core/spectral/mesh_operators.h"
 
 namespace meshae {
-
-struct MatcherConfig {
-  int k = 50;               // eigenfunctions of the functional maps (the paper says 30, its authors' code 50)
-  int k_eig = 128;          // eigenpairs DiffusionNet diffuses with
-  int wks_energies = 128;   // input channels
-  int width = 128;          // DiffusionNet C
-  int blocks = 4;           // DiffusionNet N
-  int features = 128;       // output features (128-256)
-  bool dropout = true;      // in training only
-  double dropout_probability = 0.5;
-  double mu = 100;          // resolvent term of the functional-map solve
-  uint64_t seed = 0;
-};
-
-// InvalidArgument naming the first field out of range.
-absl::Status CheckMatcherConfig(const MatcherConfig& config);
 
 // What the network needs of one shape, computed once (its operators' tensors, its WKS, the projection onto the
 // first k eigenfunctions and their eigenvalues).
@@ -61,19 +46,6 @@ class MatcherNetworkImpl : public torch::nn::Module {
   MatcherConfig config_;
 };
 TORCH_MODULE(MatcherNetwork);
-
-struct MatcherLossOptions {
-  // The spatial-spectral coupling term of Cao et al. 2023, weight 0 (off) by default: for each ordered pair (i, j)
-  // the soft point map Pi_ji = softmax_rows(<f_j, f_i> / temperature) of the L2-normalised features, restricted
-  // to `coupling_vertices` random vertices of each shape (so it costs m^2, not #V_i #V_j), induces the functional
-  // map Phi_j^+ Pi_ji Phi_i (Phi_j^+ = Phi_j^T M_j, its sum over the sample scaled by #V_j / m); the term is
-  // ||C_ij - that||^2, which ties the learned maps to point maps the features actually define.
-  double coupling_weight = 0;
-  int coupling_vertices = 1000;
-  double coupling_temperature = 0.07;
-};
-// InvalidArgument naming the field out of range.
-absl::Status CheckMatcherLossOptions(const MatcherLossOptions& options);
 
 // The stage-1 loss over every ordered pair of `shapes` (at least 2): for each unordered pair, C_ij and C_ji from
 // the layer and FunctionalMapPairLoss of the two (plus the coupling term of both when its weight is > 0), averaged

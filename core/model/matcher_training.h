@@ -11,6 +11,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "core/model/matcher_config.h"
 #include "core/model/matcher_network.h"
 #include "core/model/training_progress.h"
 #include "core/nn/matmul_precision.h"
@@ -22,25 +23,6 @@ struct MatcherTrainingShape {
   std::string category;  // groups never mix categories (the paper trains per category)
   MatcherShape shape;
 };
-
-struct MatcherTrainingOptions {
-  int epochs = 40;            // 1..kMaxTrainingEpochs
-  int shapes_per_step = 4;    // 2..16: a group's pairs, shapes_per_step (shapes_per_step - 1) / 2 of them
-  double learning_rate = 1e-3;
-  int lr_step_epochs = 10;    // lr x lr_gamma every this many epochs (0: constant)
-  double lr_gamma = 0.5;
-  double gradient_clip = 1.0;  // the largest global L2 norm of the gradient (0: no clipping)
-  MatcherLossOptions loss;
-  uint64_t seed = 0;          // groups, dropout and coupling samples
-  std::string checkpoint_dir;  // a checkpoint every `checkpoint_every` epochs and at the end (empty: none)
-  int checkpoint_every = 1;
-  bool resume = false;
-  int threads = 0;             // LibTorch intra-op threads (0: leave as configured)
-  nn::MatmulPrecision matmul_precision = nn::MatmulPrecision::kFloat32;
-};
-
-// InvalidArgument naming the first option out of range.
-absl::Status CheckMatcherTrainingOptions(const MatcherTrainingOptions& options);
 
 // The groups of one epoch: every category's shapes (indices into `categories`) shuffled by `generator` and cut
 // into groups of `shapes_per_step`; a last group of one gets a second shape of its category drawn at random, and a

@@ -58,8 +58,9 @@ absl::Status CheckConfig(const SavedBasisConfig& c) {
   if (c.k2 < 1 || c.k2 > c.k1) {
     return absl::InvalidArgumentError(absl::StrFormat("config.k2 = %d is outside [1, k1 = %d]", c.k2, c.k1));
   }
-  if (c.maps != "gt" && c.maps != "axiomatic") {
-    return absl::InvalidArgumentError(absl::StrCat("config.maps = \"", c.maps, "\", expected \"gt\" or \"axiomatic\""));
+  if (c.maps != "gt" && c.maps != "axiomatic" && c.maps != "learned") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("config.maps = \"", c.maps, "\", expected \"gt\", \"axiomatic\" or \"learned\""));
   }
   if (c.num_shapes < 0 || c.num_edges < 0) {
     return absl::InvalidArgumentError(

@@ -38,6 +38,9 @@ absl::StatusOr<BasisStage> RunBasisStage(const KindTrainingInput& input, int tem
                     {"split", input.split.name},
                     {"shapes", report.shape_names.size()},
                     {"edges", report.edges},
+                    {"ground_truth_edges", report.ground_truth_edges},
+                    {"axiomatic_edges", report.axiomatic_edges},
+                    {"learned_edges", report.learned_edges},
                     {"basis_seconds", report.seconds.total}};
   nlohmann::json categories = nlohmann::json::array();
   for (const BasisTemplate& t : stage.built.basis.templates) categories.push_back(t.category);

@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/common/quoted.h"
 #include "core/common/status_macros.h"
+#include "core/service/matcher_kind.h"
 #include "core/service/model_kinds.h"
 
 namespace meshae {
@@ -88,7 +89,11 @@ absl::Status CheckStoredModelLoads(const StoredModel& stored, const CodecLoadOpt
     return absl::FailedPreconditionError(absl::StrCat(stored.directory, ": a ", std::string(info.name),
                                                       " model needs basis/, which this version lacks"));
   }
-  if (info.load_matcher != nullptr) MESHAE_RETURN_IF_ERROR(info.load_matcher(stored).status());
+  if (info.load_matcher != nullptr) {
+    MESHAE_RETURN_IF_ERROR(info.load_matcher(stored).status());
+  } else {
+    MESHAE_RETURN_IF_ERROR(LoadEmbeddedMatcher(stored).status());  // a model trained on learned maps
+  }
   if (!info.serves_codes || info.load == nullptr) return absl::OkStatus();
   return info.load(stored, options).status();
 }

@@ -1,6 +1,7 @@
 #include "core/service/latent_service.h"
 
 #include "core/common/quoted.h"
+#include "core/service/matcher_kind.h"
 #include "core/service/model_kinds.h"
 
 #include "core/service/codec_loader.h"
@@ -40,7 +41,7 @@ std::string LatentService::ServedArithmeticOf(const StoredModel& stored) const {
 absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::string& model, int64_t version) const {
   if (model.empty()) return absl::InvalidArgumentError("no model named in the request");
   MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<const StoredModel> stored, store_->Get(model, version));
-  ServedModel served{stored, nullptr, nullptr, nullptr};
+  ServedModel served{stored, nullptr, nullptr, nullptr, nullptr};
   {
     std::lock_guard<std::mutex> lock(codecs_mutex_);
     // The cached codec must be of this very load of the version: a directory that was removed and filled again
@@ -49,22 +50,34 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
       served.codec = it->second.codec;
       served.template_sides = it->second.template_sides;
       served.matcher = it->second.matcher;
+      served.learned_template_sides = it->second.learned_template_sides;
       return served;
     }
   }
   // Any kind the registry knows; FailedPrecondition for kinds this build cannot serve.
   MESHAE_ASSIGN_OR_RETURN(const ModelKind kind, StoredModelKind(stored->manifest));
   const ModelKindInfo& info = KindInfo(kind);
-  Prepared prepared{stored, nullptr, nullptr, nullptr};
+  Prepared prepared{stored, nullptr, nullptr, nullptr, nullptr};
   if (info.serves_codes) {
     MESHAE_ASSIGN_OR_RETURN(prepared.codec, LoadLatentCodec(*stored, CodecLoadOptions{options_.matmul_precision}));
     spdlog::info("model {} version {}: {} arithmetic", stored->manifest.name, stored->manifest.version,
                  prepared.codec->arithmetic());
   }
-  if (info.load_matcher != nullptr) {
-    absl::StatusOr<std::shared_ptr<const LearnedMatcher>> matcher = info.load_matcher(*stored);
+  {
+    // A matcher model's own matcher, or the one a model trained on learned maps carries.
+    absl::StatusOr<std::shared_ptr<const LearnedMatcher>> matcher =
+        info.load_matcher != nullptr ? info.load_matcher(*stored) : LoadEmbeddedMatcher(*stored);
     if (!matcher.ok()) return Annotate(matcher.status(), absl::StrCat("model ", model));
     prepared.matcher = *std::move(matcher);
+  }
+  if (prepared.matcher != nullptr && stored->basis != nullptr) {
+    auto sides = std::make_shared<std::vector<LearnedMatchSide>>();
+    for (const BasisTemplate& t : stored->basis->templates) {
+      absl::StatusOr<LearnedMatchSide> side = prepared.matcher->PrepareSide(t.mesh, t.operators, options_.learned_match);
+      if (!side.ok()) return Annotate(side.status(), absl::StrCat("template '", t.category, "' (learned matcher)"));
+      sides->push_back(*std::move(side));
+    }
+    prepared.learned_template_sides = std::move(sides);
   }
   if (stored->basis != nullptr) {
     auto sides = std::make_shared<std::vector<MatchSide>>();
@@ -85,6 +98,7 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
   served.codec = kept.codec;
   served.template_sides = kept.template_sides;
   served.matcher = kept.matcher;
+  served.learned_template_sides = kept.learned_template_sides;
   return served;
 }
 
@@ -99,8 +113,14 @@ absl::StatusOr<LatentService::ServedModel> LatentService::ResolveCodec(const std
   return served;
 }
 
-MeshOperatorOptions LatentService::OperatorOptionsFor(const SavedBasis* basis, int encoder_k_eig) const {
+MeshOperatorOptions LatentService::OperatorOptionsFor(const SavedBasis* basis, int encoder_k_eig,
+                                                     const LearnedMatcher* matcher) const {
   MeshOperatorOptions ops = MatchingOperatorOptions(options_.match, options_.eigensolver_threads);
+  if (matcher != nullptr) {
+    const MeshOperatorOptions learned = matcher->OperatorOptions(options_.learned_match, options_.eigensolver_threads);
+    ops.k_eig = std::max(ops.k_eig, learned.k_eig);
+    ops.compute_gradients = true;
+  }
   if (basis != nullptr) {
     ops.k_eig = std::max(ops.k_eig, basis->config.k1);
   }
@@ -155,7 +175,8 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
     candidates.push_back(t);
   }
   MESHAE_ASSIGN_OR_RETURN(const PreparedMesh prepared,
-                          Prepare(mesh, OperatorOptionsFor(&basis, served.codec->encoder_k_eig()), "input mesh", cancel));
+                          Prepare(mesh, OperatorOptionsFor(&basis, served.codec->encoder_k_eig(), served.matcher.get()),
+                                  "input mesh", cancel));
   EncodeResult result;
   result.seconds.operators = stage.Lap();
   result.seconds.operators_cached = prepared.cached;
@@ -166,19 +187,43 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
   std::vector<int> best_map;
   AxiomaticMatchOptions match_options = options_.match;
   match_options.cancel = cancel;
+  LearnedMatchOptions learned_options = options_.learned_match;
+  learned_options.cancel = cancel;
+  // A model built on learned maps matches its input with the same matcher (its side prepared once for all
+  // templates); the templates are ranked by that matcher's own quality score.
+  std::optional<LearnedMatchSide> input_side;
+  if (served.matcher != nullptr) {
+    MESHAE_ASSIGN_OR_RETURN(input_side, served.matcher->PrepareSide(prepared.mesh, *prepared.ops, learned_options));
+  }
   for (int t : candidates) {
     MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
     const BasisTemplate& tmpl = basis.templates[t];
-    absl::StatusOr<AxiomaticMatch> match =
-        MatchAxiomatic((*served.template_sides)[t], tmpl.operators, prepared.mesh, *prepared.ops, match_options);
-    if (!match.ok()) return Annotate(match.status(), absl::StrCat("matching to template '", tmpl.category, "'"));
-    const double score = match->quality.selection_score();
+    const std::string where = absl::StrCat("matching to template '", tmpl.category, "'");
+    double score = 0;
+    MatchQuality quality;
+    std::vector<int> map;
+    if (input_side) {
+      absl::StatusOr<LearnedMatch> match = served.matcher->Match((*served.learned_template_sides)[t], tmpl.operators,
+                                                                 *input_side, *prepared.ops, learned_options);
+      if (!match.ok()) return Annotate(match.status(), where);
+      score = match->quality.score();
+      quality.descriptor_residual = match->quality.feature_residual;
+      quality.orthogonality_error = match->quality.orthogonality_error;
+      map = std::move(match->target_to_source);
+    } else {
+      absl::StatusOr<AxiomaticMatch> match =
+          MatchAxiomatic((*served.template_sides)[t], tmpl.operators, prepared.mesh, *prepared.ops, match_options);
+      if (!match.ok()) return Annotate(match.status(), where);
+      score = match->quality.selection_score();
+      quality = match->quality;
+      map = std::move(match->target_to_source);
+    }
     if (score < best_score || best_map.empty()) {
       best_score = score;
       result.template_index = t;
       result.template_category = tmpl.category;
-      result.match_quality = match->quality;
-      best_map = std::move(match->target_to_source);
+      result.match_quality = quality;
+      best_map = std::move(map);
     }
   }
   result.seconds.match = stage.Lap();

@@ -3,9 +3,9 @@
 // these calls; tests drive them directly.
 //
 // Encode of a mesh: ingest (core/mesh/mesh_ingest.h, once) -> area-normalise -> operators (OperatorCache, keyed
-// by content) -> match to each template of the model (axiomatic: WKS + orientation + ZoomOut; learned features
-// once a model has them) and keep the best by MatchQuality::selection_score -> Ytilde_s = C_ts Ytilde_t -> the
-// model's encoder -> z.
+// by content) -> match to each template of the model (axiomatic: WKS + orientation + ZoomOut; with the model's
+// learned matcher when it was trained on learned maps) and keep the best by the matcher's score -> Ytilde_s =
+// C_ts Ytilde_t -> the model's encoder -> z.
 // Decode: z -> the model's decoder on a template -> optional de-normalisation.
 // Every call takes a CancelCheck, consulted between stages, so that a deadline or a cancelled RPC stops the work
 // (the check's status is returned: CANCELLED or DEADLINE_EXCEEDED).
@@ -144,6 +144,8 @@ class LatentService {
     // Each template's side of the match (PrepareMatchSide under options().match), prepared once per version.
     std::shared_ptr<const std::vector<MatchSide>> template_sides;  // null for a model without a basis
     std::shared_ptr<const LearnedMatcher> matcher;  // a model with a learned matcher; null otherwise
+    // With a matcher and a basis: each template's learned side (PrepareSide under options().learned_match).
+    std::shared_ptr<const std::vector<LearnedMatchSide>> learned_template_sides;
   };
   // `codec` is null for a kind that serves no codes (a matcher).
   absl::StatusOr<ServedModel> Resolve(const std::string& model, int64_t version) const;
@@ -169,7 +171,9 @@ class LatentService {
                                        const CancelCheck& cancel) const;
   // `encoder_k_eig` > 0: the model's encoder is learned and runs DiffusionNet on the input (that many
   // eigenpairs, and gradient operators).
-  MeshOperatorOptions OperatorOptionsFor(const SavedBasis* basis, int encoder_k_eig = 0) const;
+  // `matcher`: the operators it needs too (gradients, its eigenpairs).
+  MeshOperatorOptions OperatorOptionsFor(const SavedBasis* basis, int encoder_k_eig = 0,
+                                         const LearnedMatcher* matcher = nullptr) const;
   // CheckCode's checks, returning the model that will decode the code.
   absl::StatusOr<ServedModel> ResolveCode(const LatentCode& code) const;
 
@@ -184,6 +188,7 @@ class LatentService {
     std::shared_ptr<const LatentCodec> codec;
     std::shared_ptr<const std::vector<MatchSide>> template_sides;
     std::shared_ptr<const LearnedMatcher> matcher;
+    std::shared_ptr<const std::vector<LearnedMatchSide>> learned_template_sides;
   };
   mutable std::map<std::string, Prepared> codecs_;
 };

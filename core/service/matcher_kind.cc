@@ -6,6 +6,8 @@
 #include "core/common/file_util.h"
 #include "core/common/status_macros.h"
 #include "core/mesh/normalization.h"
+#include "core/model/learned_matcher_internal.h"
+#include "core/model/matcher_training.h"
 
 namespace meshae {
 namespace {
@@ -76,7 +78,7 @@ absl::StatusOr<TrainedModel> TrainMatcherKind(const KindTrainingInput& input) {
   }
   TrainedModel out;
   out.matcher = matcher;
-  MESHAE_ASSIGN_OR_RETURN(out.training, TrainMatcher(matcher->network(), shapes, spec.matcher_training,
+  MESHAE_ASSIGN_OR_RETURN(out.training, TrainMatcher(LearnedMatcherAccess::Network(*matcher), shapes, spec.matcher_training,
                                                      MatcherStageProgress(input.progress)));
   Json config = Json::parse(matcher->ConfigJson());
   Json training = {{"dataset", spec.dataset_label},
@@ -111,6 +113,33 @@ absl::StatusOr<std::shared_ptr<const LearnedMatcher>> LoadMatcherKind(const Stor
   absl::StatusOr<std::string> bytes = ReadListedModelFile(stored, kMatcherWeightsFile, kMaxMatcherWeightsBytes);
   if (!bytes.ok()) return Annotate(bytes.status(), path);
   absl::StatusOr<std::shared_ptr<LearnedMatcher>> matcher = LearnedMatcher::Load(stored.manifest.config_json, *bytes);
+  if (!matcher.ok()) return Annotate(matcher.status(), path);
+  return std::shared_ptr<const LearnedMatcher>(*std::move(matcher));
+}
+
+absl::Status EmbedMatcher(std::shared_ptr<const LearnedMatcher> matcher, TrainedModel& trained) {
+  Json config = Json::parse(trained.manifest.config_json, nullptr, false);
+  if (!config.is_object()) return absl::InternalError("trained model's config is not a JSON object");
+  config["matcher"] = Json::parse(matcher->ConfigJson());
+  trained.manifest.config_json = config.dump();
+  ModelStore::FileWriter kind_files = std::move(trained.write_files);
+  trained.write_files = [kind_files, matcher](const std::string& dir) -> absl::Status {
+    if (kind_files) MESHAE_RETURN_IF_ERROR(kind_files(dir));
+    return WriteFileAtomically(absl::StrCat(dir, "/", kMatcherWeightsFile), matcher->SerializeWeights());
+  };
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::shared_ptr<const LearnedMatcher>> LoadEmbeddedMatcher(const StoredModel& stored) {
+  const Json config = Json::parse(stored.manifest.config_json, nullptr, false);
+  if (!config.is_object() || !config.contains("matcher")) return std::shared_ptr<const LearnedMatcher>();
+  if (!config.at("matcher").is_object()) {
+    return absl::InvalidArgumentError(absl::StrCat(stored.directory, ": config matcher must be an object"));
+  }
+  const std::string path = absl::StrCat(stored.directory, "/", kMatcherWeightsFile);
+  absl::StatusOr<std::string> bytes = ReadListedModelFile(stored, kMatcherWeightsFile, kMaxMatcherWeightsBytes);
+  if (!bytes.ok()) return Annotate(bytes.status(), path);
+  absl::StatusOr<std::shared_ptr<LearnedMatcher>> matcher = LearnedMatcher::Load(config.at("matcher").dump(), *bytes);
   if (!matcher.ok()) return Annotate(matcher.status(), path);
   return std::shared_ptr<const LearnedMatcher>(*std::move(matcher));
 }

@@ -20,6 +20,12 @@ absl::StatusOr<TrainedModel> TrainMatcherKind(const KindTrainingInput& input);
 // FailedPrecondition naming the version when it is not a matcher; the weights' and config's errors otherwise.
 absl::StatusOr<std::shared_ptr<const LearnedMatcher>> LoadMatcherKind(const StoredModel& stored);
 
+// A model of another kind trained on learned maps carries its matcher: config key "matcher" (the matcher's config
+// object) and the file matcher.bin. EmbedMatcher adds both to a trained model (TrainModel calls it for maps
+// "learned"); LoadEmbeddedMatcher loads it back, null when the version carries none.
+absl::Status EmbedMatcher(std::shared_ptr<const LearnedMatcher> matcher, TrainedModel& trained);
+absl::StatusOr<std::shared_ptr<const LearnedMatcher>> LoadEmbeddedMatcher(const StoredModel& stored);
+
 // The matcher's part of a manifest's config (its network) as JSON object text, and the training section's
 // options: shared with the kinds that embed a matcher.
 std::string MatcherTrainingOptionsJson(const MatcherTrainingOptions& options);

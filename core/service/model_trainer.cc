@@ -3,6 +3,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/common/status_macros.h"
 #include "core/common/utc_time.h"
+#include "core/service/matcher_kind.h"
 
 namespace meshae {
 
@@ -15,6 +16,10 @@ absl::StatusOr<TrainedModel> TrainModel(const Dataset& dataset, const ModelTrain
   }
   const KindTrainingInput input{dataset, *split, spec, cache, progress};
   MESHAE_ASSIGN_OR_RETURN(TrainedModel trained, kind.train(input));
+  // A model built on learned maps keeps its matcher, so that Encode matches new inputs the way its maps were made.
+  if (kind.needs_basis && spec.build.maps == PointMapSource::kLearned && spec.build.matcher != nullptr) {
+    MESHAE_RETURN_IF_ERROR(EmbedMatcher(spec.build.matcher, trained));
+  }
   trained.manifest.kind = std::string(kind.manifest_kind);
   trained.manifest.created_utc = UtcTimestamp();
   return trained;

@@ -21,13 +21,14 @@
 #include "core/model/autoencoder_model.h"
 #include "core/model/autoencoder_training.h"
 #include "core/model/basis_builder.h"
-#include "core/model/learned_matcher.h"
-#include "core/model/matcher_training.h"
+#include "core/model/matcher_config.h"
 #include "core/service/model_kinds.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
 
 namespace meshae {
+
+class LearnedMatcher;  // core/model/learned_matcher.h
 
 // A resolved, validated training: what ResolveTraining returns. Every field is final (no "0 means default").
 struct ModelTrainingSpec {

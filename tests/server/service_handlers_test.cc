@@ -91,8 +91,8 @@ class HandlersTest : public ::testing::Test {
   }
 
   // Trains LinearTrainRequest(name) and waits until it is published.
-  static pb::Operation TrainAndWait(const std::string& name) {
-    const pb::TrainRequest request = LinearTrainRequest(name);
+  static pb::Operation TrainAndWait(const std::string& name) { return TrainAndWait(LinearTrainRequest(name)); }
+  static pb::Operation TrainAndWait(const pb::TrainRequest& request) {
     pb::Operation op;
     const grpc::Status started = stub_->Train(Context().get(), request, &op);
     EXPECT_TRUE(started.ok()) << started.error_message();
@@ -399,6 +399,102 @@ TEST_F(HandlersTest, TrainsServesEncodesDecodesAndInterpolates) {
   const grpc::Status overflow = huge->Finish();
   EXPECT_EQ(overflow.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(overflow.error_message().find("float range"), std::string::npos) << overflow.error_message();
+}
+
+// A matcher trained through Train, served by Match (learned by default, axiomatic on request), refused by Encode,
+// and the maps of a linear model trained with maps "learned"; every bad use of the new fields gets a clear error.
+TEST_F(HandlersTest, TrainsAMatcherThatMatchesAndBuildsAnotherModelsMaps) {
+  pb::TrainRequest request;
+  request.set_name("matcher");
+  request.set_server_dataset("synth");
+  request.set_kind("matcher");
+  pb::MatcherOptions* m = request.mutable_matcher();
+  m->set_k(10);
+  m->set_width(16);
+  m->set_blocks(1);
+  m->set_features(16);
+  m->set_epochs(2);
+  const pb::Operation trained = TrainAndWait(request);
+  ASSERT_EQ(trained.state(), pb::Operation::SUCCEEDED) << trained.error_message();
+  pb::ModelRef ref;
+  ref.set_name("matcher");
+  pb::ModelInfo info;
+  ASSERT_TRUE(stub_->GetModel(Context().get(), ref, &info).ok());
+  EXPECT_EQ(info.kind(), "matcher");
+
+  pb::MatchRequest match;
+  *match.mutable_source() = TestMesh();
+  *match.mutable_target() = TestMesh();
+  *match.mutable_model() = ref;
+  pb::MatchResponse matched;
+  grpc::Status s = stub_->Match(Context().get(), match, &matched);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(matched.method(), "learned");
+  match.set_method("axiomatic");
+  ASSERT_TRUE(stub_->Match(Context().get(), match, &matched).ok());
+  EXPECT_EQ(matched.method(), "axiomatic");
+  match.set_method("telepathy");
+  s = stub_->Match(Context().get(), match, &matched);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("telepathy"), std::string::npos) << s.error_message();
+  match.set_method("learned");
+  match.clear_model();
+  s = stub_->Match(Context().get(), match, &matched);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << s.error_message();
+  match.mutable_model()->set_name("no-such-matcher");
+  EXPECT_EQ(stub_->Match(Context().get(), match, &matched).error_code(), grpc::StatusCode::NOT_FOUND);
+
+  pb::EncodeRequest encode;
+  *encode.mutable_model() = ref;
+  *encode.mutable_mesh() = TestMesh();
+  pb::EncodeResponse encoded;
+  s = stub_->Encode(Context().get(), encode, &encoded);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_NE(s.error_message().find("not codes"), std::string::npos) << s.error_message();
+
+  // A linear model on the matcher's maps.
+  pb::TrainRequest on_learned = LinearTrainRequest("on-learned");
+  on_learned.set_maps("learned");
+  on_learned.set_matcher_model("matcher");
+  const pb::Operation linear = TrainAndWait(on_learned);
+  ASSERT_EQ(linear.state(), pb::Operation::SUCCEEDED) << linear.error_message();
+  pb::ModelRef linear_ref;
+  linear_ref.set_name("on-learned");
+  ASSERT_TRUE(stub_->GetModel(Context().get(), linear_ref, &info).ok());
+  EXPECT_EQ(info.kind(), "linear");
+
+  pb::Operation op;
+  pb::TrainRequest no_matcher = LinearTrainRequest("x");
+  no_matcher.set_maps("learned");
+  s = stub_->Train(Context().get(), no_matcher, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("matcher_model"), std::string::npos) << s.error_message();
+  no_matcher.set_matcher_model("no-such-matcher");
+  EXPECT_EQ(stub_->Train(Context().get(), no_matcher, &op).error_code(), grpc::StatusCode::NOT_FOUND);
+  // A model trained on learned maps carries its matcher and may lend it; a plain linear model has none.
+  ASSERT_EQ(TrainAndWait("plain").state(), pb::Operation::SUCCEEDED);
+  no_matcher.set_matcher_model("plain");
+  s = stub_->Train(Context().get(), no_matcher, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_NE(s.error_message().find("not a matcher"), std::string::npos) << s.error_message();
+  pb::TrainRequest stray = LinearTrainRequest("x");
+  stray.set_matcher_model("matcher");
+  EXPECT_EQ(stub_->Train(Context().get(), stray, &op).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  pb::TrainRequest options_elsewhere = LinearTrainRequest("x");
+  options_elsewhere.mutable_matcher()->set_epochs(3);
+  s = stub_->Train(Context().get(), options_elsewhere, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("matcher options"), std::string::npos) << s.error_message();
+  pb::TrainRequest negative = request;
+  negative.set_name("matcher2");
+  negative.mutable_matcher()->set_width(-1);
+  s = stub_->Train(Context().get(), negative, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("matcher.width"), std::string::npos) << s.error_message();
+  pb::TrainRequest with_k1 = request;
+  with_k1.set_name("matcher2");
+  with_k1.set_k1(12);
+  EXPECT_EQ(stub_->Train(Context().get(), with_k1, &op).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
 }
 
 }  // namespace

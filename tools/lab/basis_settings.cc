@@ -1,5 +1,9 @@
 #include "tools/lab/basis_settings.h"
 
+#include "core/common/status_macros.h"
+#include "core/service/matcher_kind.h"
+#include "core/store/model_store.h"
+
 #include <algorithm>
 #include <cstdio>
 
@@ -9,7 +13,11 @@
 namespace meshae::lab {
 
 void AddBasisFlags(CLI::App* cmd, BasisFlags& flags) {
-  cmd->add_option("--maps", flags.maps, "point maps of the network: gt (dataset ground truth; the default) or axiomatic")
+  cmd->add_option("--matcher", flags.matcher_dir,
+                  "with --maps learned: the matcher model directory whose maps build the network");
+  cmd->add_option("--maps", flags.maps,
+                  "point maps of the network: gt (dataset ground truth; the default), axiomatic or learned "
+                  "(--matcher)")
       ->check(CLI::IsMember({"gt", "axiomatic"}));
   cmd->add_option("--k1", flags.build.k1, "size of the network's functional maps")->check(CLI::Range(1, 1024));
   cmd->add_option("--k2", flags.build.k2, "size of the canonical latent basis (<= k1)")->check(CLI::Range(1, 1024));
@@ -22,10 +30,24 @@ void AddBasisFlags(CLI::App* cmd, BasisFlags& flags) {
   AddAxiomaticMatchFlags(cmd, flags.build.match);
 }
 
+absl::Status LoadMatcherFlag(BasisFlags& flags) {
+  const bool learned = flags.maps == "learned";
+  if (learned && flags.matcher_dir.empty()) return absl::InvalidArgumentError("--maps learned needs --matcher DIR");
+  if (!learned && !flags.matcher_dir.empty()) return absl::InvalidArgumentError("--matcher applies to --maps learned");
+  if (!learned) return absl::OkStatus();
+  absl::StatusOr<std::shared_ptr<const StoredModel>> stored = LoadModelDirectory(flags.matcher_dir);
+  if (!stored.ok()) return Annotate(stored.status(), flags.matcher_dir);
+  absl::StatusOr<std::shared_ptr<const LearnedMatcher>> matcher = LoadMatcherKind(**stored);
+  if (!matcher.ok()) return matcher.status();
+  flags.build.matcher = *std::move(matcher);
+  return absl::OkStatus();
+}
+
 absl::Status ApplyBasisFlags(BasisFlags& flags) {
   absl::StatusOr<PointMapSource> maps = ParsePointMapSource(flags.maps.empty() ? "gt" : flags.maps);
   if (!maps.ok()) return maps.status();
   flags.build.maps = *maps;
+  MESHAE_RETURN_IF_ERROR(LoadMatcherFlag(flags));
   if (flags.build.k2 > flags.build.k1) {
     return absl::InvalidArgumentError(
         absl::StrCat("--k2 ", flags.build.k2, " is larger than --k1 ", flags.build.k1));

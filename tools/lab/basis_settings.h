@@ -16,10 +16,14 @@ struct BasisFlags {
   BasisBuildOptions build;
   std::string maps;   // empty: gt (or, with a saved basis, how that basis was made)
   std::string split;  // empty: the command's default
+  std::string matcher_dir;  // --maps learned: a matcher model directory (meshae-lab train --model matcher)
 };
 void AddBasisFlags(CLI::App* cmd, BasisFlags& flags);
-// Parses --maps into flags.build.maps.
+// Parses --maps into flags.build.maps (and loads --matcher for learned maps).
 absl::Status ApplyBasisFlags(BasisFlags& flags);
+// Loads --matcher into flags.build.matcher when it is given; InvalidArgument for --maps learned without it or
+// --matcher without --maps learned; the directory's and the matcher's errors otherwise.
+absl::Status LoadMatcherFlag(BasisFlags& flags);
 
 // Prints "[stage step/total] item" to stderr about twenty times per stage (and every step of short stages).
 BasisBuildProgressCallback StderrProgress();

@@ -21,5 +21,6 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code);
 void RegisterEvalCommand(CLI::App& app, int& exit_code);
 void RegisterRenderCommand(CLI::App& app, int& exit_code);
 void RegisterBenchDiffusionNetCommand(CLI::App& app, int& exit_code);
+void RegisterBenchMatcherCommand(CLI::App& app, int& exit_code);
 
 }  // namespace meshae::lab

@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   meshae::lab::RegisterEvalCommand(app, exit_code);
   meshae::lab::RegisterRenderCommand(app, exit_code);
   meshae::lab::RegisterBenchDiffusionNetCommand(app, exit_code);
+  meshae::lab::RegisterBenchMatcherCommand(app, exit_code);  // after the bench group exists
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

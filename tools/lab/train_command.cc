@@ -68,7 +68,9 @@ absl::StatusOr<TrainingRequest> MakeRequest(const TrainOptions& o) {
   r.dataset_label = std::filesystem::path(o.dataset_path).lexically_normal().filename().string();
   r.split = o.basis.split;
   r.detail = o.detail;
-  r.build = o.basis.build;
+  BasisFlags basis = o.basis;
+  MESHAE_RETURN_IF_ERROR(LoadMatcherFlag(basis));
+  r.build = basis.build;
   if (o.k1_given) r.k1 = o.basis.build.k1;
   if (o.k2_given) r.k2 = o.basis.build.k2;
   if (!o.basis.maps.empty()) {

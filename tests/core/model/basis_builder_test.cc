@@ -140,9 +140,17 @@ TEST_F(BasisBuilderTest, ParsesPointMapSources) {
   EXPECT_EQ(ParsePointMapSource("axiomatic").value(), PointMapSource::kAxiomatic);
   EXPECT_STREQ(PointMapSourceName(PointMapSource::kGroundTruth), "gt");
   EXPECT_STREQ(PointMapSourceName(PointMapSource::kAxiomatic), "axiomatic");
-  const absl::Status bad = ParsePointMapSource("learned").status();
+  EXPECT_EQ(ParsePointMapSource("learned").value(), PointMapSource::kLearned);
+  EXPECT_STREQ(PointMapSourceName(PointMapSource::kLearned), "learned");
+  const absl::Status bad = ParsePointMapSource("telepathic").status();
   EXPECT_EQ(bad.code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(bad.message(), HasSubstr("axiomatic"));
+  EXPECT_THAT(bad.message(), HasSubstr("axiomatic or learned"));
+  // Learned maps need a matcher.
+  BasisBuildOptions learned;
+  learned.maps = PointMapSource::kLearned;
+  const absl::Status no_matcher = CheckBasisBuildOptions(learned);
+  EXPECT_EQ(no_matcher.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(no_matcher.message(), HasSubstr("matcher"));
 }
 
 TEST_F(BasisBuilderTest, GroundTruthNetworkShapeAndEdges) {

@@ -9,12 +9,14 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "core/data/dataset.h"
 #include "core/data/dataset_ground_truth.h"
 #include "core/data/synthetic_collection.h"
 #include "core/mesh/normalization.h"
 #include "core/mesh/primitives.h"
+#include "core/model/learned_matcher_internal.h"
 #include "core/service/codec_loader.h"
 #include "core/service/latent_service.h"
 #include "core/service/matcher_kind.h"
@@ -150,8 +152,8 @@ TEST_F(MatcherKindTest, AStoppedTrainingResumesFromItsCheckpoint) {
   const TrainedModel straight =
       TrainModel(*dataset_, ResolveTraining(MatcherRequest(4), *dataset_).value(), *cache_).value();
   EXPECT_EQ(resumed.matcher->SerializeWeights().size(), straight.matcher->SerializeWeights().size());
-  const std::vector<torch::Tensor> a = resumed.matcher->network()->parameters();
-  const std::vector<torch::Tensor> b = straight.matcher->network()->parameters();
+  const std::vector<torch::Tensor> a = LearnedMatcherAccess::Network(*resumed.matcher)->parameters();
+  const std::vector<torch::Tensor> b = LearnedMatcherAccess::Network(*straight.matcher)->parameters();
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::allclose(a[i], b[i], 1e-4, 1e-5)) << i;
 }
 
@@ -211,6 +213,49 @@ TEST_F(MatcherKindTest, AStoredMatcherHasNoBasisLoadsBackAndServesLearnedMatches
   EXPECT_NE(small.message().find("source mesh"), std::string::npos) << small;
   EXPECT_TRUE(service.Match(source, target, "tiny-matcher", 0, nullptr).ok());
   EXPECT_EQ(ParseMatchMethod("telepathy").status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+// The unsupervised path of the other kinds: a linear model whose map network comes from the matcher (no label read
+// within a category) carries the matcher, and Encode matches new inputs to its templates with it.
+TEST_F(MatcherKindTest, AModelTrainedOnLearnedMapsCarriesItsMatcherAndEncodesWithIt) {
+  TrainingRequest r;
+  r.kind = ModelKind::kLinear;
+  r.dataset_label = "synthetic";
+  r.k1 = 16;
+  r.k2 = 12;
+  r.maps = PointMapSource::kLearned;
+  EXPECT_EQ(ResolveTraining(r, *dataset_).status().code(), absl::StatusCode::kInvalidArgument);  // no matcher
+  r.build.matcher = trained_->matcher;
+  const TrainedModel linear = TrainModel(*dataset_, ResolveTraining(r, *dataset_).value(), *cache_).value();
+  const nlohmann::json config = nlohmann::json::parse(linear.manifest.config_json);
+  EXPECT_EQ(config.at("maps"), "learned");
+  EXPECT_TRUE(config.at("matcher").is_object());
+  const nlohmann::json training = nlohmann::json::parse(linear.manifest.training_json);
+  EXPECT_GT(training.at("learned_edges").get<int>(), 0);
+
+  ModelStoreOptions options;
+  options.check_loaded = [](const StoredModel& m) { return CheckStoredModelLoads(m); };
+  std::unique_ptr<ModelStore> store = ModelStore::Open(scratch_->Sub("store-learned"), options).value();
+  ModelManifest manifest = linear.manifest;
+  manifest.name = "linear-on-learned";
+  ASSERT_TRUE(store->Publish(manifest, linear.basis_or_null(), linear.write_files).ok());
+  OperatorCache cache;
+  LatentService service(store.get(), &cache);
+  const LatentService::ServedModel served = service.Resolve("linear-on-learned", 0).value();
+  ASSERT_NE(served.matcher, nullptr);
+  EXPECT_EQ(served.matcher->SerializeWeights(), trained_->matcher->SerializeWeights());
+  ASSERT_NE(served.learned_template_sides, nullptr);
+  EXPECT_EQ(served.learned_template_sides->size(), served.stored->basis->templates.size());
+  const int test_shape = dataset_->splits.front().test.front();
+  const EncodeResult encoded =
+      service.Encode("linear-on-learned", 0, LoadShapeMesh(*dataset_, test_shape).value(), "", nullptr).value();
+  EXPECT_EQ(encoded.template_category, dataset_->shapes[test_shape].category);
+  EXPECT_EQ(encoded.match_quality.orientation_residual, 0);  // the learned score has no orientation term
+  EXPECT_EQ(service.Match(LoadShapeMesh(*dataset_, 0).value(), LoadShapeMesh(*dataset_, 1).value(),
+                          "linear-on-learned", 0, nullptr)
+                .value()
+                .method,
+            "learned");
 }
 
 TEST_F(MatcherKindTest, AMatcherWithDamagedWeightsOrConfigIsRefusedAtLoad) {
