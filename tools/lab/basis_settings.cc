@@ -18,7 +18,7 @@ void AddBasisFlags(CLI::App* cmd, BasisFlags& flags) {
   cmd->add_option("--maps", flags.maps,
                   "point maps of the network: gt (dataset ground truth; the default), axiomatic or learned "
                   "(--matcher)")
-      ->check(CLI::IsMember({"gt", "axiomatic"}));
+      ->check(CLI::IsMember({"gt", "axiomatic", "learned"}));
   cmd->add_option("--k1", flags.build.k1, "size of the network's functional maps")->check(CLI::Range(1, 1024));
   cmd->add_option("--k2", flags.build.k2, "size of the canonical latent basis (<= k1)")->check(CLI::Range(1, 1024));
   cmd->add_option("--split", flags.split, "split whose train shapes form the network");

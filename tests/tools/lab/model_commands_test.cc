@@ -202,6 +202,58 @@ TEST_F(ModelCommandsTest, GlobalPoolingAndLinearKinds) {
   EXPECT_NEAR(e["mse_sum_per_shape"].get<double>(), e["linear"]["mse_sum_per_shape"].get<double>(), 1e-9);
 }
 
+// The matcher through the lab: trained without labels, scored by match-eval, lending its maps to fmn and train,
+// and timed by bench matcher; misuse of its flags fails naming the flag.
+TEST_F(ModelCommandsTest, MatcherTrainsScoresAndLendsItsMaps) {
+  const std::string tiny_matcher =
+      " --model matcher --epochs 2 --width 16 --blocks 1 --matcher-k 10 --matcher-features 16 --shapes-per-step 3";
+  const RunResult trained = Run("train --dataset " + Data() + tiny_matcher + " --out " + Sub("matcher") + " --json");
+  ASSERT_EQ(trained.exit_code, 0) << trained.errors;
+  const Json t = Parse(trained);
+  EXPECT_EQ(t["kind"], "matcher");
+  EXPECT_EQ(t["training"]["labels_read"], false);
+  EXPECT_EQ(t["training"]["epochs_run"], 2);
+  EXPECT_TRUE(fs::exists(fs::path(Sub("matcher")) / "matcher.bin"));
+  EXPECT_FALSE(fs::exists(fs::path(Sub("matcher")) / "basis"));
+
+  // Synthetic test pairs are not part of the lab's synth output; score two shapes of one category.
+  std::ofstream(Sub("pairs.txt")) << "worm_000 worm_001\nworm_001 worm_002\n";
+  const RunResult eval = Run("match-eval --dataset " + Data() + " --pairs " + Sub("pairs.txt") + " --matcher " +
+                             Sub("matcher") + " --learned-zoomout-end 60 --learned-zoomout-samples 200 --json");
+  ASSERT_EQ(eval.exit_code, 0) << eval.errors;
+  const Json e = Parse(eval);
+  EXPECT_EQ(e["pairs"], 2);
+  EXPECT_GE(e["raw_mean_geodesic_error_x100"].get<double>(), 0);
+  EXPECT_GE(e["share_above_10"].get<double>(), 0);
+  EXPECT_EQ(e["matcher"], Sub("matcher"));
+
+  const RunResult linear = Run("train --dataset " + Data() + " --model linear --k1 12 --k2 10 --maps learned --matcher " +
+                               Sub("matcher") + " --out " + Sub("linear-learned") + " --json");
+  ASSERT_EQ(linear.exit_code, 0) << linear.errors;
+  const Json l = Parse(linear);
+  EXPECT_EQ(l["config"]["maps"], "learned");
+  EXPECT_TRUE(l["config"]["matcher"].is_object());
+  EXPECT_GT(l["training"]["learned_edges"].get<int>(), 0);
+  EXPECT_TRUE(fs::exists(fs::path(Sub("linear-learned")) / "matcher.bin"));
+
+  const RunResult bench = Run("bench matcher " + Data() + "/shapes/worm_000.off --matcher " + Sub("matcher") +
+                              " --reps 1 --shapes-per-step 2 --json");
+  ASSERT_EQ(bench.exit_code, 0) << bench.errors;
+  const Json b = Parse(bench);
+  EXPECT_GT(b["seconds"]["train_step"].get<double>(), 0);
+  EXPECT_GT(b["seconds"]["match"].get<double>(), 0);
+
+  RunResult r = Run("train --dataset " + Data() + " --model linear --k1 12 --k2 10 --maps learned --out " + Sub("x"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.errors.find("--matcher"), std::string::npos) << r.errors;
+  r = Run("train --dataset " + Data() + tiny_matcher + " --k1 12 --out " + Sub("x"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.errors.find("no latent basis"), std::string::npos) << r.errors;
+  r = Run("match-eval --dataset " + Data() + " --pairs " + Sub("pairs.txt") + " --matcher " + Sub("linear-learned"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.errors.find("not a matcher"), std::string::npos) << r.errors;
+}
+
 TEST_F(ModelCommandsTest, FailuresExitOneWithAMessage) {
   RunResult r = Run("train --dataset " + Sub("missing") + " --epochs 1 --out " + Sub("x"));
   EXPECT_EQ(r.exit_code, 1);
