@@ -30,19 +30,27 @@ absl::StatusOr<PreparedShape> PrepareShapeUnannotated(const Dataset& dataset, in
                                                                      : TemplateOperatorOptions(build)));
 
   const bool ground_truth_maps = build.maps == PointMapSource::kGroundTruth;
+  // Without ground truth, the maps come from the matcher the basis was built with (learned or axiomatic).
+  const auto match = [&build](const TriMesh& source, const MeshOperators& source_ops, const TriMesh& target,
+                              const MeshOperators& target_ops) -> absl::StatusOr<std::vector<int>> {
+    if (build.maps == PointMapSource::kLearned && build.matcher != nullptr) {
+      MESHAE_ASSIGN_OR_RETURN(LearnedMatch m, build.matcher->Match(source, source_ops, target, target_ops,
+                                                                   build.learned_match));
+      return std::move(m.target_to_source);
+    }
+    MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch m, MatchAxiomatic(source, source_ops, target, target_ops, build.match));
+    return std::move(m.target_to_source);
+  };
   std::vector<int> shape_to_template, template_to_shape;
   if (ground_truth_maps) {
     MESHAE_ASSIGN_OR_RETURN(shape_to_template, DenseGroundTruthMap(dataset, shape, template_shape, mesh, tmpl.mesh));
   } else {
-    MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch to_template,
-                            MatchAxiomatic(tmpl.mesh, tmpl.operators, mesh, *ops, build.match));
-    shape_to_template = std::move(to_template.target_to_source);
+    MESHAE_ASSIGN_OR_RETURN(shape_to_template, match(tmpl.mesh, tmpl.operators, mesh, *ops));
   }
   if (ground_truth_maps || options.ground_truth_target) {
     MESHAE_ASSIGN_OR_RETURN(template_to_shape, DenseGroundTruthMap(dataset, template_shape, shape, tmpl.mesh, mesh));
   } else {
-    MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch to_shape, MatchAxiomatic(mesh, *ops, tmpl.mesh, tmpl.operators, build.match));
-    template_to_shape = std::move(to_shape.target_to_source);
+    MESHAE_ASSIGN_OR_RETURN(template_to_shape, match(mesh, *ops, tmpl.mesh, tmpl.operators));
   }
   AutoencoderExample& e = out.example;
   e.name = info.name;

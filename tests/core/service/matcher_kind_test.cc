@@ -258,6 +258,41 @@ TEST_F(MatcherKindTest, AModelTrainedOnLearnedMapsCarriesItsMatcherAndEncodesWit
             "learned");
 }
 
+// An autoencoder on learned maps (no label read anywhere): its examples are mapped by the matcher too, it trains,
+// carries the matcher and encodes.
+TEST_F(MatcherKindTest, AnAutoencoderTrainsOnLearnedMapsEndToEnd) {
+  TrainingRequest r;
+  r.kind = ModelKind::kAutoencoder;
+  r.dataset_label = "synthetic";
+  r.k1 = 16;
+  r.k2 = 12;
+  r.maps = PointMapSource::kLearned;
+  r.build.matcher = trained_->matcher;
+  r.network.width = 8;
+  r.network.blocks = 1;
+  r.latent_features = 4;
+  r.training.epochs = 2;
+  const ModelTrainingSpec spec = ResolveTraining(r, *dataset_).value();
+  EXPECT_EQ(spec.training.distance_loss_weight, 10);  // not ground truth: the distance loss is on
+  const TrainedModel ae = TrainModel(*dataset_, spec, *cache_).value();
+  ASSERT_EQ(ae.training.epoch_losses.size(), 2u);
+  EXPECT_TRUE(std::isfinite(ae.training.epoch_losses.back()));
+  EXPECT_TRUE(nlohmann::json::parse(ae.manifest.config_json).at("matcher").is_object());
+  ModelStoreOptions options;
+  options.check_loaded = [](const StoredModel& m) { return CheckStoredModelLoads(m); };
+  std::unique_ptr<ModelStore> store = ModelStore::Open(scratch_->Sub("store-ae-learned"), options).value();
+  ModelManifest manifest = ae.manifest;
+  manifest.name = "ae-on-learned";
+  ASSERT_TRUE(store->Publish(manifest, ae.basis_or_null(), ae.write_files).ok());
+  OperatorCache cache;
+  LatentService service(store.get(), &cache);
+  const int test_shape = dataset_->splits.front().test.front();
+  const EncodeResult encoded =
+      service.Encode("ae-on-learned", 0, LoadShapeMesh(*dataset_, test_shape).value(), "", nullptr).value();
+  EXPECT_EQ(encoded.code.values.rows(), 12);
+  EXPECT_TRUE(encoded.code.values.allFinite());
+}
+
 TEST_F(MatcherKindTest, AMatcherWithDamagedWeightsOrConfigIsRefusedAtLoad) {
   const std::shared_ptr<LearnedMatcher> m = LearnedMatcher::Create(TinyMatcher()).value();
   std::string weights = m->SerializeWeights();
