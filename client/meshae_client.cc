@@ -536,6 +536,20 @@ class Client::Impl {
     }
     request.set_kind(data.kind);
     request.set_maps(data.maps);
+    request.set_matcher_model(data.matcher_model);
+    if (data.matcher.any_set()) {
+      const MatcherOptionsData& m = data.matcher;
+      pb::MatcherOptions* o = request.mutable_matcher();
+      o->set_k(m.k);
+      o->set_width(m.width);
+      o->set_blocks(m.blocks);
+      o->set_features(m.features);
+      o->set_epochs(m.epochs);
+      o->set_shapes_per_step(m.shapes_per_step);
+      o->set_learning_rate(m.learning_rate);
+      o->set_coupling_weight(m.coupling_weight);
+      o->set_seed(m.seed);
+    }
     request.set_k1(data.k1);
     request.set_k2(data.k2);
     request.set_detail(data.detail);

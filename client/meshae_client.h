@@ -213,6 +213,22 @@ struct AutoencoderOptionsData {
   }
 };
 
+// TrainRequest.matcher (kind "matcher"): 0 is the server's default (docs/design.md section 8).
+struct MatcherOptionsData {
+  int k = 0;
+  int width = 0;
+  int blocks = 0;
+  int features = 0;
+  int epochs = 0;
+  int shapes_per_step = 0;
+  double learning_rate = 0;
+  double coupling_weight = 0;
+  uint64_t seed = 0;
+  bool any_set() const {
+    return k || width || blocks || features || epochs || shapes_per_step || learning_rate || coupling_weight || seed;
+  }
+};
+
 struct TrainRequestData {
   std::string name;
   // Exactly one of: a dataset NAME under the server's --data-root, or a local dataset directory (read with
@@ -221,12 +237,14 @@ struct TrainRequestData {
   std::string server_dataset;
   std::string local_dataset_dir;
   std::string kind;    // "" = server default ("linear") | "linear" | "autoencoder"
-  std::string maps;    // "" | "gt" | "axiomatic"
+  std::string maps;    // "" | "gt" | "axiomatic" | "learned" (with matcher_model)
+  std::string matcher_model;  // maps "learned": the server's matcher model whose maps build the basis
   int k1 = 0;          // 0: server default
   int k2 = 0;
   std::string split;   // server datasets: split name; uploads: which split's test list to hold out ("" = default)
   std::string detail;  // "" | "none" | "template"
   AutoencoderOptionsData autoencoder;  // sent only when some field is set (kind "autoencoder")
+  MatcherOptionsData matcher;          // sent only when some field is set (kind "matcher")
   std::chrono::milliseconds deadline{300000};  // the Train call itself (the upload can be large)
   // Set: continue this INTERRUPTED operation from its last checkpoint (its own request is resumed; no dataset
   // and no other setting may be given, `name` may be empty).

@@ -98,14 +98,29 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
                                  "its own settings and data are used");
   resume->excludes(local);
   resume->excludes(remote);
-  cmd->add_option("--maps", r.maps, "ground-truth or axiomatic maps")->check(CLI::IsMember({"gt", "axiomatic"}));
+  cmd->add_option("--maps", r.maps, "ground-truth, axiomatic or learned maps (learned: --matcher-model)")
+      ->check(CLI::IsMember({"gt", "axiomatic", "learned"}));
+  cmd->add_option("--matcher-model", r.matcher_model, "with --maps learned: the server's matcher model to use");
+  client::MatcherOptionsData& m = r.matcher;
+  cmd->add_option("--matcher-epochs", m.epochs, "kind matcher: epochs (0: server default 60)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--matcher-width", m.width, "kind matcher: DiffusionNet width (0: 128)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--matcher-blocks", m.blocks, "kind matcher: DiffusionNet blocks (0: 4)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--matcher-features", m.features, "kind matcher: output features (0: 128)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--matcher-k", m.k, "kind matcher: functional map size (0: 50)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--shapes-per-step", m.shapes_per_step, "kind matcher: shapes per step (0: 4)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--matcher-lr", m.learning_rate, "kind matcher: Adam learning rate (0: 1e-3)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--coupling-weight", m.coupling_weight, "kind matcher: coupling term weight (0: off)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--matcher-seed", m.seed, "kind matcher: seed of weights, groups and dropout");
   cmd->add_option("--k1", r.k1, "spectral basis size (0: the dataset's default, 48; GALLOP 33)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--k2", r.k2, "latent basis size (0: the dataset's default, 45; GALLOP 26)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--split", r.split, "split name (server dataset: its train shapes; upload: its test shapes held out)");
   cmd->add_option("--detail", r.detail, "linear codec decoder detail")->check(CLI::IsMember({"none", "template"}));
   // Not checked here: the server knows its kinds and answers an unknown one with the list (a thin client needs no
   // change when the server gains a kind).
-  cmd->add_option("--kind", r.kind, "model kind: linear (default), autoencoder, global-pooling, ...");
+  cmd->add_option("--kind", r.kind, "model kind: linear (default), autoencoder, global-pooling, matcher, ...");
   AutoencoderOptionsData& ae = r.autoencoder;
   cmd->add_option("--pooling", ae.pooling, "autoencoder pooling (default spectral: a k2 x F code; global: 1 x F)")
       ->check(CLI::IsMember({"spectral", "global"}));

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -190,6 +191,7 @@ absl::StatusOr<LearnedMatch> LearnedMatcher::Match(const LearnedMatchSide& sourc
   MESHAE_RETURN_IF_ERROR(CheckCancel(options.cancel));
   LearnedMatch match;
   Stopwatch watch;
+  Eigen::MatrixXd C_learned;  // init kFunctionalMap
   if (options.init == LearnedMapInit::kFeatures) {
     MESHAE_ASSIGN_OR_RETURN(match.raw_target_to_source,
                             NearestNeighbors(source.features.cast<double>(), target.features.cast<double>(),
@@ -207,8 +209,11 @@ absl::StatusOr<LearnedMatch> LearnedMatcher::Match(const LearnedMatchSide& sourc
     } catch (const c10::Error& e) {
       return absl::InternalError(absl::StrCat("learned matcher functional map: ", e.what_without_backtrace()));
     }
-    MESHAE_ASSIGN_OR_RETURN(match.raw_target_to_source,
-                            PointMapFromFunctionalMap(C, source_ops.evecs, target_ops.evecs, options.nearest_neighbors));
+    if (options.raw_map || options.zoomout_k_end == 0) {
+      MESHAE_ASSIGN_OR_RETURN(match.raw_target_to_source, PointMapFromFunctionalMap(C, source_ops.evecs, target_ops.evecs,
+                                                                                    options.nearest_neighbors));
+    }
+    C_learned = std::move(C);
   }
   match.seconds.raw = watch.Lap();
   if (options.zoomout_k_end == 0) {
@@ -224,9 +229,20 @@ absl::StatusOr<LearnedMatch> LearnedMatcher::Match(const LearnedMatchSide& sourc
     samples.source = source.samples;
     samples.target = target.samples;
     samples.target_weights = target.sample_weights;
-    MESHAE_ASSIGN_OR_RETURN(ZoomOutResult refined,
-                            ZoomOutFromPointMap(match.raw_target_to_source, source_ops.evecs, target_ops.evecs,
-                                                target_ops.mass, zoomout, samples));
+    const bool from_learned_map = match.raw_target_to_source.empty() && zoomout.k_start <= C_learned.rows();
+    if (match.raw_target_to_source.empty() && !from_learned_map) {  // k_start beyond the learned map's size
+      MESHAE_ASSIGN_OR_RETURN(match.raw_target_to_source, PointMapFromFunctionalMap(
+                                                              C_learned, source_ops.evecs, target_ops.evecs,
+                                                              options.nearest_neighbors));
+    }
+    // The leading block of a functional map is the map between the leading eigenfunctions.
+    MESHAE_ASSIGN_OR_RETURN(
+        ZoomOutResult refined,
+        from_learned_map
+            ? ZoomOut(C_learned.topLeftCorner(zoomout.k_start, zoomout.k_start), source_ops.evecs, target_ops.evecs,
+                      target_ops.mass, zoomout, samples)
+            : ZoomOutFromPointMap(match.raw_target_to_source, source_ops.evecs, target_ops.evecs, target_ops.mass,
+                                  zoomout, samples));
     match.target_to_source = std::move(refined.target_to_source);
     match.C_source_to_target = std::move(refined.C_source_to_target);
   }
@@ -243,10 +259,20 @@ absl::StatusOr<LearnedMatch> LearnedMatcher::Match(const TriMesh& source, const 
                                                    const TriMesh& target, const MeshOperators& target_ops,
                                                    const LearnedMatchOptions& options) const {
   Stopwatch watch;
-  MESHAE_ASSIGN_OR_RETURN(const LearnedMatchSide s, PrepareSide(source, source_ops, options));
-  MESHAE_ASSIGN_OR_RETURN(const LearnedMatchSide t, PrepareSide(target, target_ops, options));
+  absl::StatusOr<LearnedMatchSide> t;
+  std::thread target_side;
+  // The two sides are independent: on two threads a match takes one network pass of wall time, not two.
+  if (options.parallel_sides) target_side = std::thread([&] { t = PrepareSide(target, target_ops, options); });
+  absl::StatusOr<LearnedMatchSide> s = PrepareSide(source, source_ops, options);
+  if (target_side.joinable()) {
+    target_side.join();
+  } else {
+    t = PrepareSide(target, target_ops, options);
+  }
+  MESHAE_RETURN_IF_ERROR(s.status());
+  MESHAE_RETURN_IF_ERROR(t.status());
   const double features = watch.Seconds();
-  MESHAE_ASSIGN_OR_RETURN(LearnedMatch match, Match(s, source_ops, t, target_ops, options));
+  MESHAE_ASSIGN_OR_RETURN(LearnedMatch match, Match(*s, source_ops, *t, target_ops, options));
   match.seconds.features = features;
   return match;
 }

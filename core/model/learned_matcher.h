@@ -40,8 +40,16 @@ struct LearnedMatchOptions {
   LearnedMapInit init = LearnedMapInit::kFunctionalMap;
   int zoomout_k_start = 30;  // ZoomOut from the raw map's functional map at this size...
   int zoomout_k_end = 120;   // ...to this one (0: no refinement, the raw map is the answer)
-  int zoomout_step = 3;
-  int zoomout_samples = 1000;  // farthest-point samples per shape (mass-weighted); 0: exact ZoomOut
+  // 30 -> 120 in steps of 15 on 1500 samples: on FAUST_r as accurate as steps of 3 on 1000 samples (1.89 against
+  // 1.96 on 40 pairs) in half the time (docs/results.md, "Stage 1": the ZoomOut sweep).
+  int zoomout_step = 15;
+  int zoomout_samples = 1500;  // farthest-point samples per shape (mass-weighted); 0: exact ZoomOut
+  // Compute the raw (unrefined) point map even when refinement follows (evaluation reports its error). false, with
+  // init kFunctionalMap: ZoomOut starts from the learned C's leading block directly, which saves a full-resolution
+  // nearest-neighbour search (what Match serves).
+  bool raw_map = true;
+  // Match(mesh, ops, mesh, ops) prepares the two sides on two threads.
+  bool parallel_sides = true;
   NearestNeighborOptions nearest_neighbors;
   CancelCheck cancel;
 };
@@ -57,7 +65,7 @@ struct LearnedMatchQuality {
 
 struct LearnedMatch {
   std::vector<int> target_to_source;      // #V_t, after refinement
-  std::vector<int> raw_target_to_source;  // before refinement
+  std::vector<int> raw_target_to_source;  // before refinement (empty when options.raw_map is false and not needed)
   Eigen::MatrixXd C_source_to_target;     // the final functional map (zoomout_k_end square; k without refinement)
   LearnedMatchQuality quality;
   struct Seconds {

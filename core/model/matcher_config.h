@@ -41,10 +41,12 @@ struct MatcherLossOptions {
 absl::Status CheckMatcherLossOptions(const MatcherLossOptions& options);
 
 struct MatcherTrainingOptions {
-  int epochs = 40;            // 1..kMaxTrainingEpochs
+  // The schedule measured on FAUST_r (docs/results.md, "Stage 1"): 60 epochs of 20 steps, lr 1e-3 halved every 20
+  // epochs, reached 1.87 mean geodesic error on the 300 test pairs.
+  int epochs = 60;            // 1..kMaxTrainingEpochs
   int shapes_per_step = 4;    // 2..16: a group's pairs, shapes_per_step (shapes_per_step - 1) / 2 of them
   double learning_rate = 1e-3;
-  int lr_step_epochs = 10;    // lr x lr_gamma every this many epochs (0: constant)
+  int lr_step_epochs = 20;    // lr x lr_gamma every this many epochs (0: constant)
   double lr_gamma = 0.5;
   double gradient_clip = 1.0;  // the largest global L2 norm of the gradient (0: no clipping)
   MatcherLossOptions loss;

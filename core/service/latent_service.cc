@@ -1,5 +1,7 @@
 #include "core/service/latent_service.h"
 
+#include <thread>
+
 #include "core/common/quoted.h"
 #include "core/service/matcher_kind.h"
 #include "core/service/model_kinds.h"
@@ -340,9 +342,23 @@ absl::StatusOr<MatchResult> LatentService::Match(const IngestedMesh& source, con
   const MeshOperatorOptions op_options =
       learned ? matcher->OperatorOptions(options_.learned_match, options_.eigensolver_threads)
               : OperatorOptionsFor(nullptr);
-  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh s, Prepare(source, op_options, "source mesh", cancel));
-  MESHAE_RETURN_IF_ERROR(CheckCancel(cancel));
-  MESHAE_ASSIGN_OR_RETURN(const PreparedMesh t, Prepare(target, op_options, "target mesh", cancel));
+  // The two meshes' operators are independent (their eigensolves most of a match's time): on two threads when
+  // the options allow, so one Match takes one eigensolve of wall time.
+  absl::StatusOr<PreparedMesh> prepared_target;
+  std::thread target_thread;
+  if (options_.parallel_match_inputs) {
+    target_thread = std::thread([&] { prepared_target = Prepare(target, op_options, "target mesh", cancel); });
+  }
+  absl::StatusOr<PreparedMesh> prepared_source = Prepare(source, op_options, "source mesh", cancel);
+  if (target_thread.joinable()) {
+    target_thread.join();
+  } else if (prepared_source.ok()) {
+    prepared_target = Prepare(target, op_options, "target mesh", cancel);
+  }
+  MESHAE_RETURN_IF_ERROR(prepared_source.status());
+  MESHAE_RETURN_IF_ERROR(prepared_target.status());
+  const PreparedMesh& s = *prepared_source;
+  const PreparedMesh& t = *prepared_target;
   MatchResult result;
   result.seconds.operators = stage.Lap();
   result.seconds.operators_cached = s.cached && t.cached;
@@ -350,6 +366,7 @@ absl::StatusOr<MatchResult> LatentService::Match(const IngestedMesh& source, con
   if (learned) {
     LearnedMatchOptions match_options = options_.learned_match;
     match_options.cancel = cancel;
+    match_options.raw_map = false;  // not answered: ZoomOut starts from the learned map itself
     MESHAE_ASSIGN_OR_RETURN(LearnedMatch match, matcher->Match(s.mesh, *s.ops, t.mesh, *t.ops, match_options));
     result.target_to_source = std::move(match.target_to_source);
     result.C_source_to_target = std::move(match.C_source_to_target);

@@ -89,6 +89,9 @@ struct LatentServiceOptions {
   MeshIngestPolicy ingest;
   AxiomaticMatchOptions match = RecommendedAxiomaticMatchOptions();
   LearnedMatchOptions learned_match;  // Match with a learned matcher
+  // Match computes the two meshes' operators on two threads (one eigensolve of wall time instead of two); false:
+  // one after the other on the calling thread.
+  bool parallel_match_inputs = true;
   int eigensolver_threads = 1;
   // Codes larger than this many entries are refused (a code is k2 by F: 45 x 22 for the FAUST autoencoder).
   int64_t max_code_entries = 1 << 20;

@@ -345,10 +345,10 @@ void RegisterMatchEvalCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--learned-zoomout-end", options->learned.zoomout_k_end,
                   "learned: ZoomOut's last size (default 120; 0: no refinement)")
       ->check(CLI::Range(0, 512));
-  cmd->add_option("--learned-zoomout-step", options->learned.zoomout_step, "learned: ZoomOut's step (default 3)")
+  cmd->add_option("--learned-zoomout-step", options->learned.zoomout_step, "learned: ZoomOut's step (default 15)")
       ->check(CLI::Range(1, 512));
   cmd->add_option("--learned-zoomout-samples", options->learned.zoomout_samples,
-                  "learned: farthest-point samples per shape for ZoomOut (default 1000; 0: exact)")
+                  "learned: farthest-point samples per shape for ZoomOut (default 1500; 0: exact)")
       ->check(CLI::Range(0, 1000000));
   cmd->callback([options, &exit_code] {
     options->learned.init = ParseLearnedMapInit(options->learned_init).value();
