@@ -214,7 +214,17 @@ absl::Status MatcherFromProto(const pb::MatcherOptions& options, TrainingRequest
   MESHAE_ASSIGN_OR_RETURN(c.dropout_probability, PositiveOrDefault(options.dropout_probability(),
                                                                    dc.dropout_probability, "dropout_probability", "matcher"));
   c.seed = options.seed();
+  if (options.input() == "xyz") {
+    c.input = MatcherInput::kXyz;
+  } else if (!options.input().empty() && options.input() != "wks") {
+    return absl::InvalidArgumentError("matcher.input: expected \"wks\", \"xyz\" or empty");
+  }
   MatcherTrainingOptions& t = r.matcher_training;
+  absl::StatusOr<int> axis = ParseRotationAxis(options.augment_rotation_axis());
+  if (!axis.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("matcher.augment_rotation_axis: ", axis.status().message()));
+  }
+  t.augment_rotation_axis = *axis;
   const MatcherTrainingOptions dt;
   MESHAE_ASSIGN_OR_RETURN(t.epochs, PositiveOrDefault(options.epochs(), dt.epochs, "epochs", "matcher"));
   MESHAE_ASSIGN_OR_RETURN(t.shapes_per_step,

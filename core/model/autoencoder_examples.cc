@@ -34,8 +34,10 @@ absl::StatusOr<PreparedShape> PrepareShapeUnannotated(const Dataset& dataset, in
   const auto match = [&build](const TriMesh& source, const MeshOperators& source_ops, const TriMesh& target,
                               const MeshOperators& target_ops) -> absl::StatusOr<std::vector<int>> {
     if (build.maps == PointMapSource::kLearned && build.matcher != nullptr) {
-      MESHAE_ASSIGN_OR_RETURN(LearnedMatch m, build.matcher->Match(source, source_ops, target, target_ops,
-                                                                   build.learned_match));
+      LearnedMatchOptions learned = build.learned_match;
+      learned.cancel = build.match.cancel;
+      learned.raw_map = false;
+      MESHAE_ASSIGN_OR_RETURN(LearnedMatch m, build.matcher->Match(source, source_ops, target, target_ops, learned));
       return std::move(m.target_to_source);
     }
     MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch m, MatchAxiomatic(source, source_ops, target, target_ops, build.match));

@@ -228,6 +228,7 @@ absl::StatusOr<BuiltBasis> BuildLatentBasis(const Dataset& dataset, const std::v
       ++report.learned_edges;
       LearnedMatchOptions learned = options.learned_match;
       learned.cancel = options.match.cancel;
+      learned.raw_map = false;
       MESHAE_ASSIGN_OR_RETURN(LearnedMatch match,
                               options.matcher->Match(source.mesh, *source.ops, target.mesh, *target.ops, learned));
       return std::move(match.target_to_source);

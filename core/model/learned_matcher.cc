@@ -42,6 +42,11 @@ absl::Status CheckLearnedMatchOptions(const LearnedMatchOptions& o) {
   if (o.zoomout_samples < 0) {
     return absl::InvalidArgumentError(absl::StrCat("zoomout_samples must be >= 0, got ", o.zoomout_samples));
   }
+  if (o.zoomout_samples > 0 && o.zoomout_k_end > 0 && o.zoomout_samples < o.zoomout_k_end) {
+    return absl::InvalidArgumentError(absl::StrCat("zoomout_samples ", o.zoomout_samples,
+                                                   " is below zoomout_k_end ", o.zoomout_k_end,
+                                                   " (the fit at k_end needs that many)"));
+  }
   return absl::OkStatus();
 }
 
@@ -57,7 +62,7 @@ absl::StatusOr<std::shared_ptr<LearnedMatcher>> LearnedMatcher::Create(const Mat
 
 std::string LearnedMatcher::ConfigJson() const {
   const MatcherConfig& c = config_;
-  nlohmann::json j = {{"input", "wks"},    {"k", c.k},           {"k_eig", c.k_eig},
+  nlohmann::json j = {{"input", MatcherInputName(c.input)},    {"k", c.k},           {"k_eig", c.k_eig},
                       {"wks_energies", c.wks_energies},          {"width", c.width},
                       {"blocks", c.blocks}, {"features", c.features}, {"dropout", c.dropout},
                       {"dropout_probability", c.dropout_probability}, {"mu", c.mu}};
@@ -69,10 +74,14 @@ namespace {
 absl::StatusOr<MatcherConfig> ParseMatcherConfig(std::string_view text) {
   const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
   if (j.is_discarded() || !j.is_object()) return absl::InvalidArgumentError("matcher config is not a JSON object");
-  if (j.value("input", std::string("wks")) != "wks") {
-    return absl::InvalidArgumentError("matcher config input: only \"wks\" is known to this build");
-  }
   MatcherConfig c;
+  if (j.contains("input") && !j.at("input").is_string()) return absl::InvalidArgumentError("matcher config input: need a string");
+  const std::string input = j.value("input", std::string("wks"));
+  if (input == "xyz") {
+    c.input = MatcherInput::kXyz;
+  } else if (input != "wks") {
+    return absl::InvalidArgumentError("matcher config input: expected \"wks\" or \"xyz\"");
+  }
   const auto read_int = [&](const char* key, int& out) -> absl::Status {
     if (!j.contains(key)) return absl::OkStatus();
     const nlohmann::json& v = j.at(key);
@@ -127,6 +136,18 @@ MeshOperatorOptions LearnedMatcher::OperatorOptions(const LearnedMatchOptions& o
 
 absl::StatusOr<LearnedMatchSide> LearnedMatcher::PrepareSide(const TriMesh& mesh, const MeshOperators& ops,
                                                              const LearnedMatchOptions& options) const {
+  // Nothing may escape: this runs on threads of its own (Match) and inside a server's jobs.
+  try {
+    return PrepareSideUnguarded(mesh, ops, options);
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("learned matcher features: ", e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    return absl::InternalError(absl::StrCat("learned matcher features: ", e.what()));
+  }
+}
+
+absl::StatusOr<LearnedMatchSide> LearnedMatcher::PrepareSideUnguarded(const TriMesh& mesh, const MeshOperators& ops,
+                                                                      const LearnedMatchOptions& options) const {
   MESHAE_RETURN_IF_ERROR(CheckLearnedMatchOptions(options));
   if (mesh.num_vertices() != ops.num_vertices()) {
     return absl::InvalidArgumentError(absl::StrCat("learned matcher: the mesh has ", mesh.num_vertices(),
@@ -136,7 +157,7 @@ absl::StatusOr<LearnedMatchSide> LearnedMatcher::PrepareSide(const TriMesh& mesh
     return absl::InvalidArgumentError(absl::StrCat("learned matcher: the operators have ", ops.k(),
                                                    " eigenpairs, ZoomOut to ", options.zoomout_k_end, " needs more"));
   }
-  MESHAE_ASSIGN_OR_RETURN(const MatcherShape shape, PrepareMatcherShape(ops, config_));
+  MESHAE_ASSIGN_OR_RETURN(const MatcherShape shape, PrepareMatcherShape(mesh, ops, config_));
   LearnedMatchSide side;
   side.num_vertices = mesh.num_vertices();
   side.zoomout_samples = options.zoomout_samples;

@@ -112,6 +112,8 @@ class LearnedMatcher {
 
  private:
   explicit LearnedMatcher(const MatcherConfig& config);
+  absl::StatusOr<LearnedMatchSide> PrepareSideUnguarded(const TriMesh& mesh, const MeshOperators& ops,
+                                                        const LearnedMatchOptions& options) const;
   friend struct LearnedMatcherAccess;  // core/model/learned_matcher_internal.h: the trainer's way to the network
   struct Impl;
   MatcherConfig config_;

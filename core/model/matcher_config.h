@@ -11,10 +11,17 @@
 
 namespace meshae {
 
+// The network's per-vertex input: the WKS (intrinsic: inputs need no common orientation; the default) or the
+// area-normalised xyz (what the authors' code uses; then train with rotation augmentation, since xyz is not
+// rotation invariant).
+enum class MatcherInput { kWks, kXyz };
+const char* MatcherInputName(MatcherInput input);  // "wks", "xyz"
+
 struct MatcherConfig {
+  MatcherInput input = MatcherInput::kWks;
   int k = 50;               // eigenfunctions of the functional maps (the paper says 30, its authors' code 50)
   int k_eig = 128;          // eigenpairs DiffusionNet diffuses with
-  int wks_energies = 128;   // input channels
+  int wks_energies = 128;   // input channels with the WKS input (xyz: 3)
   int width = 128;          // DiffusionNet C
   int blocks = 4;           // DiffusionNet N
   int features = 128;       // output features (128-256)
@@ -50,7 +57,10 @@ struct MatcherTrainingOptions {
   double lr_gamma = 0.5;
   double gradient_clip = 1.0;  // the largest global L2 norm of the gradient (0: no clipping)
   MatcherLossOptions loss;
-  uint64_t seed = 0;          // groups, dropout and coupling samples
+  // xyz input only: each step turns every shape's input by its own random angle about this coordinate axis (0 x,
+  // 1 y, 2 z) through the centre; -1 off. The WKS input is intrinsic and ignores it.
+  int augment_rotation_axis = -1;
+  uint64_t seed = 0;          // groups, dropout, coupling samples and rotation angles
   std::string checkpoint_dir;  // a checkpoint every `checkpoint_every` epochs and at the end (empty: none)
   int checkpoint_every = 1;
   bool resume = false;

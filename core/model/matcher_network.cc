@@ -22,6 +22,17 @@ absl::Status CheckMatcherConfig(const MatcherConfig& c) {
   MESHAE_RETURN_IF_ERROR(positive(c.width, "width"));
   MESHAE_RETURN_IF_ERROR(positive(c.blocks, "blocks"));
   MESHAE_RETURN_IF_ERROR(positive(c.features, "features"));
+  // Bounds a request cannot pass (the networks and eigensolves they imply would not fit a machine).
+  const auto at_most = [](int v, int limit, const char* name) -> absl::Status {
+    if (v > limit) return absl::InvalidArgumentError(absl::StrCat("matcher ", name, " must be <= ", limit, ", got ", v));
+    return absl::OkStatus();
+  };
+  MESHAE_RETURN_IF_ERROR(at_most(c.k_eig, 1024, "k_eig"));
+  MESHAE_RETURN_IF_ERROR(at_most(c.k, c.k_eig, "k (at most k_eig)"));
+  MESHAE_RETURN_IF_ERROR(at_most(c.wks_energies, 4096, "wks_energies"));
+  MESHAE_RETURN_IF_ERROR(at_most(c.width, 4096, "width"));
+  MESHAE_RETURN_IF_ERROR(at_most(c.blocks, 64, "blocks"));
+  MESHAE_RETURN_IF_ERROR(at_most(c.features, 4096, "features"));
   if (!(c.dropout_probability >= 0 && c.dropout_probability < 1)) {
     return absl::InvalidArgumentError(
         absl::StrCat("matcher dropout_probability must be in [0, 1), got ", c.dropout_probability));
@@ -32,7 +43,10 @@ absl::Status CheckMatcherConfig(const MatcherConfig& c) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<MatcherShape> PrepareMatcherShape(const MeshOperators& ops, const MatcherConfig& config) {
+const char* MatcherInputName(MatcherInput input) { return input == MatcherInput::kXyz ? "xyz" : "wks"; }
+
+absl::StatusOr<MatcherShape> PrepareMatcherShape(const TriMesh& mesh, const MeshOperators& ops,
+                                                 const MatcherConfig& config) {
   MESHAE_RETURN_IF_ERROR(CheckMatcherConfig(config));
   if (ops.k() < std::max(config.k, config.k_eig)) {
     return absl::InvalidArgumentError(absl::StrCat("matcher: the operators have ", ops.k(), " eigenpairs, it needs ",
@@ -40,9 +54,23 @@ absl::StatusOr<MatcherShape> PrepareMatcherShape(const MeshOperators& ops, const
   }
   MatcherShape shape;
   MESHAE_ASSIGN_OR_RETURN(shape.ops, nn::ToOperatorTensors(ops, config.k_eig));
+  if (mesh.num_vertices() != ops.num_vertices()) {
+    return absl::InvalidArgumentError(absl::StrCat("matcher: the mesh has ", mesh.num_vertices(),
+                                                   " vertices, its operators ", ops.num_vertices()));
+  }
+  if (config.input == MatcherInput::kXyz) {
+    shape.input = nn::ToTensor(Eigen::MatrixXd(mesh.V)).to(torch::kFloat32);
+    shape.projection = shape.ops.evecs_t_mass.slice(0, 0, config.k);
+    shape.evals = shape.ops.evals.slice(0, 0, config.k);
+    return shape;
+  }
   WksOptions wks;
   wks.num_energies = config.wks_energies;
-  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd input, WaveKernelSignature(ops.evals, ops.evecs, ops.mass, wks));
+  // From the first k_eig eigenpairs only: operators computed with more (a larger basis, a longer ZoomOut) must give
+  // the input the network was trained on.
+  MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd input,
+                          WaveKernelSignature(ops.evals.head(config.k_eig), ops.evecs.leftCols(config.k_eig),
+                                              ops.mass, wks));
   shape.input = nn::ToTensor(input).to(torch::kFloat32);
   shape.projection = shape.ops.evecs_t_mass.slice(0, 0, config.k);
   shape.evals = shape.ops.evals.slice(0, 0, config.k);
@@ -51,7 +79,7 @@ absl::StatusOr<MatcherShape> PrepareMatcherShape(const MeshOperators& ops, const
 
 MatcherNetworkImpl::MatcherNetworkImpl(const MatcherConfig& config) : config_(config) {
   nn::DiffusionNetOptions o;
-  o.in_channels = config.wks_energies;
+  o.in_channels = config.input == MatcherInput::kXyz ? 3 : config.wks_energies;
   o.out_channels = config.features;
   o.width = config.width;
   o.blocks = config.blocks;

@@ -13,6 +13,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/model/matcher_config.h"
+#include "core/mesh/tri_mesh.h"
 #include "core/nn/diffusion_net.h"
 #include "core/nn/operator_tensors.h"
 #include "core/spectral/mesh_operators.h"
@@ -23,13 +24,15 @@ namespace meshae {
 // first k eigenfunctions and their eigenvalues).
 struct MatcherShape {
   nn::OperatorTensors ops;
-  torch::Tensor input;       // #V by wks_energies, float
+  torch::Tensor input;       // #V by wks_energies (WKS) or 3 (xyz), float
   torch::Tensor projection;  // k by #V: Phi_k^T M
   torch::Tensor evals;       // k, float
 };
 
 // InvalidArgument when the operators have fewer than max(k, k_eig) eigenpairs or no gradients.
-absl::StatusOr<MatcherShape> PrepareMatcherShape(const MeshOperators& ops, const MatcherConfig& config);
+// `mesh`: the area-normalised mesh the operators belong to (its xyz is the xyz input).
+absl::StatusOr<MatcherShape> PrepareMatcherShape(const TriMesh& mesh, const MeshOperators& ops,
+                                                 const MatcherConfig& config);
 
 class MatcherNetworkImpl : public torch::nn::Module {
  public:

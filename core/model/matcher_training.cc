@@ -41,6 +41,10 @@ absl::Status CheckMatcherTrainingOptions(const MatcherTrainingOptions& o) {
   if (o.checkpoint_every < 1) return absl::InvalidArgumentError("checkpoint_every: must be >= 1");
   if (o.threads < 0) return absl::InvalidArgumentError(absl::StrCat("threads: must be >= 0, got ", o.threads));
   if (o.resume && o.checkpoint_dir.empty()) return absl::InvalidArgumentError("resume needs a checkpoint directory");
+  if (o.augment_rotation_axis < -1 || o.augment_rotation_axis > 2) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("augment_rotation_axis must be 0, 1, 2 (x, y, z) or -1 (off), got ", o.augment_rotation_axis));
+  }
   return absl::OkStatus();
 }
 
@@ -68,6 +72,18 @@ std::vector<std::vector<int>> MatcherEpochGroups(const std::vector<std::string>&
 
 namespace {
 
+// The rotation by `angle` about coordinate axis `axis`, transposed, for row vectors: rotated = xyz.mm(result).
+torch::Tensor RowRotation(int axis, double angle, const torch::TensorOptions& options) {
+  const double c = std::cos(angle), s = std::sin(angle);
+  const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+  torch::Tensor r = torch::eye(3, torch::TensorOptions().dtype(torch::kFloat64));
+  r[a][a] = c;
+  r[a][b] = s;
+  r[b][a] = -s;
+  r[b][b] = c;
+  return r.to(options);
+}
+
 double LearningRate(const MatcherTrainingOptions& o, int epoch) {
   if (o.lr_step_epochs <= 0) return o.learning_rate;
   return o.learning_rate * std::pow(o.lr_gamma, (epoch - 1) / o.lr_step_epochs);
@@ -75,9 +91,10 @@ double LearningRate(const MatcherTrainingOptions& o, int epoch) {
 
 absl::Status CheckShapes(const MatcherNetwork& network, const std::vector<MatcherTrainingShape>& shapes) {
   const MatcherConfig& c = network->config();
+  const int64_t channels = c.input == MatcherInput::kXyz ? 3 : c.wks_energies;
   for (const MatcherTrainingShape& s : shapes) {
     const MatcherShape& m = s.shape;
-    if (!m.input.defined() || m.input.dim() != 2 || m.input.size(1) != c.wks_energies ||
+    if (!m.input.defined() || m.input.dim() != 2 || m.input.size(1) != channels ||
         m.input.size(0) != m.ops.num_vertices() || m.projection.size(0) != c.k || m.ops.k() != c.k_eig) {
       return absl::InvalidArgumentError(absl::StrCat("matcher training shape ", s.name,
                                                      " was not prepared for this network's configuration"));
@@ -139,7 +156,20 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
     int64_t epoch_steps = 0;
     for (const std::vector<int>& group : groups) {
       std::vector<const MatcherShape*> members;
-      for (int i : group) members.push_back(&shapes[i].shape);
+      std::vector<MatcherShape> turned;  // xyz input with rotation augmentation: copies with turned inputs
+      turned.reserve(group.size());
+      const bool rotate = network->config().input == MatcherInput::kXyz && options.augment_rotation_axis >= 0;
+      for (int i : group) {
+        if (!rotate) {
+          members.push_back(&shapes[i].shape);
+          continue;
+        }
+        const double angle = std::uniform_real_distribution<double>(0, 2 * M_PI)(generator);
+        MatcherShape copy = shapes[i].shape;  // tensors are shared; only the input is replaced
+        copy.input = torch::mm(copy.input, RowRotation(options.augment_rotation_axis, angle, copy.input.options()));
+        turned.push_back(std::move(copy));
+        members.push_back(&turned.back());
+      }
       double loss_value = 0;
       try {
         optimizer.zero_grad();

@@ -107,7 +107,7 @@ absl::StatusOr<LatentService::ServedModel> LatentService::Resolve(const std::str
 absl::StatusOr<LatentService::ServedModel> LatentService::ResolveCodec(const std::string& model,
                                                                        int64_t version) const {
   MESHAE_ASSIGN_OR_RETURN(ServedModel served, Resolve(model, version));
-  if (served.codec == nullptr) {
+  if (served.codec == nullptr || served.stored->basis == nullptr) {
     return absl::FailedPreconditionError(absl::StrCat("model ", model, " version ", served.stored->manifest.version,
                                                       " is a ", served.stored->manifest.kind,
                                                       " model: it serves Match, not codes"));
@@ -191,6 +191,7 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
   match_options.cancel = cancel;
   LearnedMatchOptions learned_options = options_.learned_match;
   learned_options.cancel = cancel;
+  learned_options.raw_map = false;  // only the refined map is used
   // A model built on learned maps matches its input with the same matcher (its side prepared once for all
   // templates); the templates are ranked by that matcher's own quality score.
   std::optional<LearnedMatchSide> input_side;
@@ -208,9 +209,9 @@ absl::StatusOr<EncodeResult> LatentService::Encode(const std::string& model, int
       absl::StatusOr<LearnedMatch> match = served.matcher->Match((*served.learned_template_sides)[t], tmpl.operators,
                                                                  *input_side, *prepared.ops, learned_options);
       if (!match.ok()) return Annotate(match.status(), where);
-      score = match->quality.score();
       quality.descriptor_residual = match->quality.feature_residual;
       quality.orthogonality_error = match->quality.orthogonality_error;
+      score = quality.selection_score();  // the score the answer reports
       map = std::move(match->target_to_source);
     } else {
       absl::StatusOr<AxiomaticMatch> match =
@@ -344,16 +345,24 @@ absl::StatusOr<MatchResult> LatentService::Match(const IngestedMesh& source, con
               : OperatorOptionsFor(nullptr);
   // The two meshes' operators are independent (their eigensolves most of a match's time): on two threads when
   // the options allow, so one Match takes one eigensolve of wall time.
+  // Nothing may escape a thread (std::terminate) or leave one unjoined: each side's exceptions become its status.
+  const auto guarded = [&](const IngestedMesh& mesh, const char* which) -> absl::StatusOr<PreparedMesh> {
+    try {
+      return Prepare(mesh, op_options, which, cancel);
+    } catch (const std::exception& e) {
+      return absl::InternalError(absl::StrCat(which, ": ", e.what()));
+    }
+  };
   absl::StatusOr<PreparedMesh> prepared_target;
   std::thread target_thread;
   if (options_.parallel_match_inputs) {
-    target_thread = std::thread([&] { prepared_target = Prepare(target, op_options, "target mesh", cancel); });
+    target_thread = std::thread([&] { prepared_target = guarded(target, "target mesh"); });
   }
-  absl::StatusOr<PreparedMesh> prepared_source = Prepare(source, op_options, "source mesh", cancel);
+  absl::StatusOr<PreparedMesh> prepared_source = guarded(source, "source mesh");
   if (target_thread.joinable()) {
     target_thread.join();
   } else if (prepared_source.ok()) {
-    prepared_target = Prepare(target, op_options, "target mesh", cancel);
+    prepared_target = guarded(target, "target mesh");
   }
   MESHAE_RETURN_IF_ERROR(prepared_source.status());
   MESHAE_RETURN_IF_ERROR(prepared_target.status());

@@ -44,6 +44,7 @@ std::string MatcherTrainingOptionsJson(const MatcherTrainingOptions& o) {
                   {"coupling_weight", o.loss.coupling_weight},
                   {"coupling_vertices", o.loss.coupling_vertices},
                   {"coupling_temperature", o.loss.coupling_temperature},
+                  {"augment_rotation_axis", o.augment_rotation_axis},
                   {"seed", o.seed},
                   {"matmul_precision", std::string(nn::MatmulPrecisionName(o.matmul_precision))}};
   return j.dump();
@@ -71,7 +72,7 @@ absl::StatusOr<TrainedModel> TrainMatcherKind(const KindTrainingInput& input) {
     MESHAE_RETURN_IF_ERROR(Annotate(NormalizeArea(mesh).status(), info.name));
     absl::StatusOr<std::shared_ptr<const MeshOperators>> ops = input.cache.GetOrCompute(mesh, op_options);
     if (!ops.ok()) return Annotate(ops.status(), info.name);
-    absl::StatusOr<MatcherShape> shape = PrepareMatcherShape(**ops, spec.matcher);
+    absl::StatusOr<MatcherShape> shape = PrepareMatcherShape(mesh, **ops, spec.matcher);
     if (!shape.ok()) return Annotate(shape.status(), info.name);
     shapes.push_back({info.name, info.category, *std::move(shape)});
     categories[info.category] = categories.value(info.category, 0) + 1;

@@ -95,6 +95,11 @@ absl::Status TrainingJobs::Prepare(Job& job) {
     job.spec.training.checkpoint_every = 1;
     job.spec.training.resume = true;
   }
+  if (records_ != nullptr && KindInfo(job.spec.kind).matcher_options) {
+    job.spec.matcher_training.checkpoint_dir = records_->FilesDirectory(job.status.id) + "/checkpoints";
+    job.spec.matcher_training.checkpoint_every = 1;
+    job.spec.matcher_training.resume = true;
+  }
   return absl::OkStatus();
 }
 

@@ -116,6 +116,9 @@ absl::StatusOr<ModelTrainingSpec> ResolveTraining(const TrainingRequest& request
   const ModelKindInfo& kind = KindInfo(request.kind);
   if (kind.needs_basis) {
     MESHAE_ASSIGN_OR_RETURN(spec.build, ResolveBasis(request, dataset, defaults));
+  } else {
+    spec.build = request.build;  // its threads and mesh-read limits still apply to reading the shapes
+    spec.build.cache = nullptr;
   }
   if (kind.learned) MESHAE_RETURN_IF_ERROR(ResolveLearned(request, defaults, spec));
   if (kind.matcher_options) {

@@ -71,7 +71,7 @@ int RunBenchMatcher(const BenchMatcherOptions& options) {
   const LearnedMatchOptions match_options;
   absl::StatusOr<MeshOperators> ops = ComputeMeshOperators(*mesh, matcher.OperatorOptions(match_options, options.threads));
   if (!ops.ok()) return Fail(ops.status(), options.mesh_path);
-  absl::StatusOr<MatcherShape> shape = PrepareMatcherShape(*ops, matcher.config());
+  absl::StatusOr<MatcherShape> shape = PrepareMatcherShape(*mesh, *ops, matcher.config());
   if (!shape.ok()) return Fail(shape.status(), options.mesh_path);
   const double operators_seconds = operators_watch.Seconds();
 

@@ -50,6 +50,7 @@ struct TrainOptions {
   // --width, --blocks and the checkpoint flags apply to it too when given).
   MatcherConfig matcher;
   MatcherTrainingOptions matcher_training;
+  std::string matcher_input = "wks";
   bool epochs_given = false, lr_given = false, lr_step_given = false, lr_gamma_given = false;
   bool width_given = false, blocks_given = false;
 };
@@ -99,6 +100,8 @@ absl::StatusOr<TrainingRequest> MakeRequest(const TrainOptions& o) {
     r.matcher_training.resume = o.training.resume;
     r.matcher_training.checkpoint_every = 1;
     r.matcher_training.matmul_precision = o.training.matmul_precision;
+    MESHAE_ASSIGN_OR_RETURN(r.matcher_training.augment_rotation_axis, ParseRotationAxis(o.augment_rotation));
+    if (o.matcher_input == "xyz") r.matcher.input = MatcherInput::kXyz;
     r.training = {};  // the autoencoder's options do not apply
   }
   return r;
@@ -220,6 +223,10 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--coupling-vertices", o->matcher_training.loss.coupling_vertices,
                   "matcher: vertices per shape sampled for the coupling term (default 1000)")
       ->check(CLI::Range(2, 1000000));
+  cmd->add_option("--matcher-input", o->matcher_input,
+                  "matcher: per-vertex input, wks (default; intrinsic) or xyz (the authors' code; add "
+                  "--augment-rotation)")
+      ->check(CLI::IsMember({"wks", "xyz"}));
   cmd->add_option("--matcher-k", o->matcher.k, "matcher: eigenfunctions of its functional maps (default 50)")
       ->check(CLI::Range(1, 512));
   cmd->add_option("--matcher-mu", o->matcher.mu, "matcher: weight of the resolvent term of its solve (default 100)")

@@ -31,7 +31,7 @@ MatcherShape Prepare(const TriMesh& mesh, const MatcherConfig& config) {
   MeshOperatorOptions options;
   options.k_eig = config.k_eig;
   const MeshOperators ops = ComputeMeshOperators(mesh, options).value();
-  return PrepareMatcherShape(ops, config).value();
+  return PrepareMatcherShape(mesh, ops, config).value();
 }
 
 // A bent, stretched copy of the lumpy ellipsoid at another resolution: another connectivity, nearly isometric.
@@ -70,8 +70,9 @@ TEST(MatcherNetworkTest, ConfigAndShapeChecks) {
   EXPECT_TRUE(absl::IsInvalidArgument(CheckMatcherConfig(bad)));
   MeshOperatorOptions few;
   few.k_eig = 8;
-  const MeshOperators ops = ComputeMeshOperators(MakeIcosphere(2), few).value();
-  EXPECT_TRUE(absl::IsInvalidArgument(PrepareMatcherShape(ops, TinyConfig()).status()));
+  const TriMesh sphere = MakeIcosphere(2);
+  const MeshOperators ops = ComputeMeshOperators(sphere, few).value();
+  EXPECT_TRUE(absl::IsInvalidArgument(PrepareMatcherShape(sphere, ops, TinyConfig()).status()));
 }
 
 TEST(MatcherNetworkTest, TheLossOfSeveralShapesIsTheMeanOverTheirPairs) {

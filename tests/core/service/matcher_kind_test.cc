@@ -2,6 +2,7 @@
 // collection, its loss falls and its maps beat the untrained network's on the collection's ground truth; it
 // resumes from its checkpoint; it is stored without a basis, loads back bit for bit, and LatentService matches
 // with it (method "learned" by default for a matcher model), refusing what it cannot do with a clear error.
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <memory>
@@ -157,6 +158,39 @@ TEST_F(MatcherKindTest, AStoppedTrainingResumesFromItsCheckpoint) {
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::allclose(a[i], b[i], 1e-4, 1e-5)) << i;
 }
 
+// The authors' input, xyz, as an option: trained with rotation augmentation, stored and loaded with that input.
+TEST_F(MatcherKindTest, AnXyzInputMatcherTrainsWithRotationAugmentation) {
+  TrainingRequest r = MatcherRequest(30);
+  r.matcher.input = MatcherInput::kXyz;
+  r.matcher_training.augment_rotation_axis = 1;
+  const TrainedModel xyz = TrainModel(*dataset_, ResolveTraining(r, *dataset_).value(), *cache_).value();
+  const std::vector<double>& losses = xyz.training.epoch_losses;
+  ASSERT_EQ(losses.size(), 30u);
+  // Single epochs are noisy (every step turns the shapes anew, and an unlucky turn spikes the loss): compare the
+  // medians of the first and the last ten epochs.
+  const auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  const double first = median({losses.begin(), losses.begin() + 10});
+  const double last = median({losses.end() - 10, losses.end()});
+  EXPECT_LT(last, 0.9 * first) << first << " -> " << last;
+  EXPECT_EQ(nlohmann::json::parse(xyz.manifest.config_json).at("input"), "xyz");
+  EXPECT_EQ(nlohmann::json::parse(xyz.manifest.training_json).at("options").at("augment_rotation_axis"), 1);
+  const std::shared_ptr<LearnedMatcher> loaded =
+      LearnedMatcher::Load(xyz.matcher->ConfigJson(), xyz.matcher->SerializeWeights()).value();
+  EXPECT_EQ(loaded->config().input, MatcherInput::kXyz);
+  TriMesh a = LoadShapeMesh(*dataset_, 0).value(), b = LoadShapeMesh(*dataset_, 1).value();
+  ASSERT_TRUE(NormalizeArea(a).ok());
+  ASSERT_TRUE(NormalizeArea(b).ok());
+  const auto ops_a = cache_->GetOrCompute(a, loaded->OperatorOptions()).value();
+  const auto ops_b = cache_->GetOrCompute(b, loaded->OperatorOptions()).value();
+  EXPECT_EQ(loaded->Match(a, *ops_a, b, *ops_b).value().target_to_source.size(), static_cast<size_t>(b.num_vertices()));
+  TrainingRequest bad = MatcherRequest(1);
+  bad.matcher_training.augment_rotation_axis = 3;
+  EXPECT_EQ(ResolveTraining(bad, *dataset_).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
 TEST_F(MatcherKindTest, RequestsThatDoNotApplyToTheMatcherAreRefused) {
   TrainingRequest with_k1 = MatcherRequest(1);
   with_k1.k1 = 30;
@@ -299,7 +333,12 @@ TEST_F(MatcherKindTest, AMatcherWithDamagedWeightsOrConfigIsRefusedAtLoad) {
   EXPECT_TRUE(LearnedMatcher::Load(m->ConfigJson(), weights).ok());
   EXPECT_FALSE(LearnedMatcher::Load(m->ConfigJson(), weights.substr(0, weights.size() / 2)).ok());
   EXPECT_EQ(LearnedMatcher::Load("{\"k\": -3}", weights).status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(LearnedMatcher::Load("{\"input\": \"xyz\"}", weights).status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(LearnedMatcher::Load("{\"input\": \"normals\"}", weights).status().code(), absl::StatusCode::kInvalidArgument);
+  // The xyz network has 3 input channels: WKS weights do not fit it.
+  EXPECT_FALSE(LearnedMatcher::Load("{\"input\": \"xyz\", \"k\": 20, \"wks_energies\": 32, \"width\": 32, "
+                                    "\"blocks\": 2, \"features\": 32}",
+                                    weights)
+                   .ok());
   EXPECT_EQ(LearnedMatcher::Load("[1, 2]", weights).status().code(), absl::StatusCode::kInvalidArgument);
   // Another width: the weights do not fit, named as such.
   MatcherConfig wider = TinyMatcher();
