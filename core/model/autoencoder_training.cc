@@ -236,16 +236,8 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
       ++epoch_steps;
       epoch_sum += loss_value;
       if (progress) {
-        TrainingProgress p;
-        p.epoch = epoch;
-        p.epochs = options.epochs;
-        p.step = step;
-        p.total_steps = total_steps;
-        p.loss = loss_value;
-        p.epoch_loss = epoch_sum / epoch_steps;
-        p.learning_rate = lr;
-        p.elapsed_seconds = watch.Seconds();
-        p.eta_seconds = p.elapsed_seconds / step * (total_steps - step);
+        const TrainingProgress p = StepProgress(epoch, options.epochs, step, total_steps, loss_value, epoch_sum,
+                                                epoch_steps, lr, watch.Seconds());
         if (absl::Status s = progress(p); !s.ok()) {
           stopped = s;
           break;

@@ -22,6 +22,24 @@ struct TrainingProgress {
   double elapsed_seconds = 0;
   double eta_seconds = -1;
 };
+// The progress after a step of a run: the running mean of the epoch's losses, and an ETA from the mean step time
+// of the run so far (one definition for every trainer).
+inline TrainingProgress StepProgress(int epoch, int epochs, int64_t step, int64_t total_steps, double loss,
+                                     double epoch_sum, int64_t epoch_steps, double learning_rate,
+                                     double elapsed_seconds) {
+  TrainingProgress p;
+  p.epoch = epoch;
+  p.epochs = epochs;
+  p.step = step;
+  p.total_steps = total_steps;
+  p.loss = loss;
+  p.epoch_loss = epoch_sum / static_cast<double>(epoch_steps);
+  p.learning_rate = learning_rate;
+  p.elapsed_seconds = elapsed_seconds;
+  p.eta_seconds = elapsed_seconds / static_cast<double>(step) * static_cast<double>(total_steps - step);
+  return p;
+}
+
 // Called after every step; a non-OK return stops training with that status (e.g. Cancelled).
 using TrainingProgressCallback = std::function<absl::Status(const TrainingProgress&)>;
 

@@ -34,22 +34,6 @@ Json TrainingOptionsJson(const AutoencoderTrainingOptions& o) {
           {"batch_size", 1}};
 }
 
-TrainingProgressCallback TrainingStageProgress(const ModelTrainingCallback& progress) {
-  return [progress](const TrainingProgress& p) -> absl::Status {
-    if (!progress) return absl::OkStatus();
-    ModelTrainingProgress m;
-    m.stage = "training";
-    m.step = p.step;
-    m.total = p.total_steps;
-    m.epoch = p.epoch;
-    m.epochs = p.epochs;
-    m.loss = p.loss;
-    m.epoch_loss = p.epoch_loss;
-    m.eta_seconds = p.eta_seconds;
-    return progress(m);
-  };
-}
-
 }  // namespace
 
 absl::StatusOr<TrainedModel> TrainAutoencoderKind(const KindTrainingInput& input) {

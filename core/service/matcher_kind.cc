@@ -16,22 +16,6 @@ using Json = nlohmann::json;
 
 constexpr int64_t kMaxMatcherWeightsBytes = int64_t{1} << 30;
 
-TrainingProgressCallback MatcherStageProgress(const ModelTrainingCallback& progress) {
-  return [progress](const TrainingProgress& p) -> absl::Status {
-    if (!progress) return absl::OkStatus();
-    ModelTrainingProgress m;
-    m.stage = "training";
-    m.step = p.step;
-    m.total = p.total_steps;
-    m.epoch = p.epoch;
-    m.epochs = p.epochs;
-    m.loss = p.loss;
-    m.epoch_loss = p.epoch_loss;
-    m.eta_seconds = p.eta_seconds;
-    return progress(m);
-  };
-}
-
 }  // namespace
 
 std::string MatcherTrainingOptionsJson(const MatcherTrainingOptions& o) {
@@ -80,7 +64,7 @@ absl::StatusOr<TrainedModel> TrainMatcherKind(const KindTrainingInput& input) {
   TrainedModel out;
   out.matcher = matcher;
   MESHAE_ASSIGN_OR_RETURN(out.training, TrainMatcher(LearnedMatcherAccess::Network(*matcher), shapes, spec.matcher_training,
-                                                     MatcherStageProgress(input.progress)));
+                                                     TrainingStageProgress(input.progress)));
   Json config = Json::parse(matcher->ConfigJson());
   Json training = {{"dataset", spec.dataset_label},
                    {"split", spec.split},

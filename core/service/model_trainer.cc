@@ -7,6 +7,22 @@
 
 namespace meshae {
 
+TrainingProgressCallback TrainingStageProgress(const ModelTrainingCallback& progress) {
+  return [progress](const TrainingProgress& p) -> absl::Status {
+    if (!progress) return absl::OkStatus();
+    ModelTrainingProgress m;
+    m.stage = "training";
+    m.step = p.step;
+    m.total = p.total_steps;
+    m.epoch = p.epoch;
+    m.epochs = p.epochs;
+    m.loss = p.loss;
+    m.epoch_loss = p.epoch_loss;
+    m.eta_seconds = p.eta_seconds;
+    return progress(m);
+  };
+}
+
 absl::StatusOr<TrainedModel> TrainModel(const Dataset& dataset, const ModelTrainingSpec& spec, OperatorCache& cache,
                                         const ModelTrainingCallback& progress) {
   MESHAE_ASSIGN_OR_RETURN(const DatasetSplit* split, dataset.Split(spec.split));

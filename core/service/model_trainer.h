@@ -69,6 +69,9 @@ struct TrainedModel {
   ModelStore::FileWriter write_files;
 };
 
+// A trainer's per-step progress as the pipeline's stage "training" (shared by the learned kinds' trainers).
+TrainingProgressCallback TrainingStageProgress(const ModelTrainingCallback& progress);
+
 // What a kind's `train` entry gets (core/service/model_kinds.h).
 struct KindTrainingInput {
   const Dataset& dataset;
