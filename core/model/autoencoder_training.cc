@@ -181,12 +181,12 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
 
   const int64_t steps_per_epoch = static_cast<int64_t>(data.size());
   const int64_t total_steps = steps_per_epoch * std::max(0, options.epochs - start_epoch + 1);
-  Stopwatch watch;
-  int64_t step = 0;
+  TrainingLoop loop(options.epochs, total_steps, progress);
   network->train();
   absl::Status stopped;
   for (int epoch = start_epoch; epoch <= options.epochs && stopped.ok(); ++epoch) {
     const double lr = LearningRate(options, epoch);
+    loop.StartEpoch(epoch, lr);
     for (auto& group : optimizer.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
     // Everything random in an epoch derives from (seed, epoch): a resumed run repeats the epochs it replaces.
     torch::manual_seed(options.seed * 1000003 + epoch);
@@ -194,8 +194,6 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
     std::vector<int64_t> order(data.size());
     std::iota(order.begin(), order.end(), 0);
     std::shuffle(order.begin(), order.end(), generator);
-    double epoch_sum = 0;
-    int64_t epoch_steps = 0;
     for (const int64_t i : order) {
       const ExampleTensors& t = data[i];
       double loss_value = 0;
@@ -227,26 +225,13 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
                                                    e.what_without_backtrace()));
         break;
       }
-      if (!std::isfinite(loss_value)) {
-        stopped = absl::InternalError(absl::StrCat("training diverged: loss ", loss_value, " on ", examples[i].name,
-                                                   " in epoch ", epoch));
+      if (absl::Status s = loop.RecordStep(loss_value, absl::StrCat("training on ", examples[i].name)); !s.ok()) {
+        stopped = s;
         break;
-      }
-      ++step;
-      ++epoch_steps;
-      epoch_sum += loss_value;
-      if (progress) {
-        const TrainingProgress p = StepProgress(epoch, options.epochs, step, total_steps, loss_value, epoch_sum,
-                                                epoch_steps, lr, watch.Seconds());
-        if (absl::Status s = progress(p); !s.ok()) {
-          stopped = s;
-          break;
-        }
       }
     }
     if (!stopped.ok()) break;
-    report.epoch_losses.push_back(epoch_sum / std::max<int64_t>(1, epoch_steps));
-    ++report.epochs_run;
+    loop.EndEpoch(report);
     if (!options.checkpoint_dir.empty() && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
       stopped = nn::SaveTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, average.get(), epoch);
     }
@@ -254,8 +239,7 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
   network->eval();
   MESHAE_RETURN_IF_ERROR(stopped);
   if (average) average->CopyInto();  // the published weights are the average (the checkpoint keeps both)
-  report.seconds = watch.Seconds();
-  report.seconds_per_step = step > 0 ? report.seconds / step : 0;
+  loop.Finish(report);
   return report;
 }
 

@@ -141,19 +141,17 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
   std::mt19937_64 counter(0);
   const int64_t steps_per_epoch = static_cast<int64_t>(MatcherEpochGroups(categories, options.shapes_per_step, counter).size());
   const int64_t total_steps = steps_per_epoch * std::max(0, options.epochs - start_epoch + 1);
-  Stopwatch watch;
-  int64_t step = 0;
+  TrainingLoop loop(options.epochs, total_steps, progress);
   network->train();
   absl::Status stopped;
   for (int epoch = start_epoch; epoch <= options.epochs && stopped.ok(); ++epoch) {
     const double lr = LearningRate(options, epoch);
+    loop.StartEpoch(epoch, lr);
     for (auto& group : optimizer.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
     // Everything random in an epoch derives from (seed, epoch): a resumed run repeats the epochs it replaces.
     torch::manual_seed(options.seed * 1000003 + epoch);
     std::mt19937_64 generator(options.seed * 7919 + epoch);
     const std::vector<std::vector<int>> groups = MatcherEpochGroups(categories, options.shapes_per_step, generator);
-    double epoch_sum = 0;
-    int64_t epoch_steps = 0;
     for (const std::vector<int>& group : groups) {
       std::vector<const MatcherShape*> members;
       std::vector<MatcherShape> turned;  // xyz input with rotation augmentation: copies with turned inputs
@@ -183,33 +181,20 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
                                                    group.size() - 1, " more: ", e.what_without_backtrace()));
         break;
       }
-      if (!std::isfinite(loss_value)) {
-        stopped = absl::InternalError(absl::StrCat("matcher training diverged: loss ", loss_value, " in epoch ", epoch));
+      if (absl::Status s = loop.RecordStep(loss_value, "matcher training"); !s.ok()) {
+        stopped = s;
         break;
-      }
-      ++step;
-      ++epoch_steps;
-      epoch_sum += loss_value;
-      if (progress) {
-        const TrainingProgress p = StepProgress(epoch, options.epochs, step, total_steps, loss_value, epoch_sum,
-                                                epoch_steps, lr, watch.Seconds());
-        if (absl::Status s = progress(p); !s.ok()) {
-          stopped = s;
-          break;
-        }
       }
     }
     if (!stopped.ok()) break;
-    report.epoch_losses.push_back(epoch_sum / std::max<int64_t>(1, epoch_steps));
-    ++report.epochs_run;
+    loop.EndEpoch(report);
     if (!options.checkpoint_dir.empty() && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
       stopped = nn::SaveTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, nullptr, epoch);
     }
   }
   network->eval();
   MESHAE_RETURN_IF_ERROR(stopped);
-  report.seconds = watch.Seconds();
-  report.seconds_per_step = step > 0 ? report.seconds / step : 0;
+  loop.Finish(report);
   return report;
 }
 

@@ -3,11 +3,16 @@
 // front ends show and stream one kind of progress.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+#include "core/common/timer.h"
 
 namespace meshae {
 
@@ -22,24 +27,6 @@ struct TrainingProgress {
   double elapsed_seconds = 0;
   double eta_seconds = -1;
 };
-// The progress after a step of a run: the running mean of the epoch's losses, and an ETA from the mean step time
-// of the run so far (one definition for every trainer).
-inline TrainingProgress StepProgress(int epoch, int epochs, int64_t step, int64_t total_steps, double loss,
-                                     double epoch_sum, int64_t epoch_steps, double learning_rate,
-                                     double elapsed_seconds) {
-  TrainingProgress p;
-  p.epoch = epoch;
-  p.epochs = epochs;
-  p.step = step;
-  p.total_steps = total_steps;
-  p.loss = loss;
-  p.epoch_loss = epoch_sum / static_cast<double>(epoch_steps);
-  p.learning_rate = learning_rate;
-  p.elapsed_seconds = elapsed_seconds;
-  p.eta_seconds = elapsed_seconds / static_cast<double>(step) * static_cast<double>(total_steps - step);
-  return p;
-}
-
 // Called after every step; a non-OK return stops training with that status (e.g. Cancelled).
 using TrainingProgressCallback = std::function<absl::Status(const TrainingProgress&)>;
 
@@ -49,6 +36,64 @@ struct TrainingReport {
   std::vector<double> epoch_losses;  // mean loss of every epoch run in this call
   double seconds = 0;
   double seconds_per_step = 0;
+};
+
+// The bookkeeping every trainer's loop does around its own step (one definition for the autoencoder's and the
+// matcher's): step counts, the epoch's running mean loss, the progress callback with an ETA from the mean step
+// time so far, the divergence check and the report's per-epoch losses.
+class TrainingLoop {
+ public:
+  TrainingLoop(int epochs, int64_t total_steps, const TrainingProgressCallback& progress)
+      : epochs_(epochs), total_steps_(total_steps), progress_(progress) {}
+
+  void StartEpoch(int epoch, double learning_rate) {
+    epoch_ = epoch;
+    learning_rate_ = learning_rate;
+    epoch_sum_ = 0;
+    epoch_steps_ = 0;
+  }
+  // After a step with this loss: Internal naming `what` for a non-finite loss (training diverged); the callback's
+  // status when it stops training.
+  absl::Status RecordStep(double loss, const std::string& what) {
+    if (!std::isfinite(loss)) {
+      return absl::InternalError(absl::StrCat(what, " diverged: loss ", loss, " in epoch ", epoch_));
+    }
+    ++steps_;
+    ++epoch_steps_;
+    epoch_sum_ += loss;
+    if (!progress_) return absl::OkStatus();
+    TrainingProgress p;
+    p.epoch = epoch_;
+    p.epochs = epochs_;
+    p.step = steps_;
+    p.total_steps = total_steps_;
+    p.loss = loss;
+    p.epoch_loss = epoch_sum_ / static_cast<double>(epoch_steps_);
+    p.learning_rate = learning_rate_;
+    p.elapsed_seconds = watch_.Seconds();
+    p.eta_seconds = p.elapsed_seconds / static_cast<double>(steps_) * static_cast<double>(total_steps_ - steps_);
+    return progress_(p);
+  }
+  // The epoch's mean loss into the report.
+  void EndEpoch(TrainingReport& report) const {
+    report.epoch_losses.push_back(epoch_sum_ / static_cast<double>(std::max<int64_t>(1, epoch_steps_)));
+    ++report.epochs_run;
+  }
+  // The run's time and time per step into the report.
+  void Finish(TrainingReport& report) const {
+    report.seconds = watch_.Seconds();
+    report.seconds_per_step = steps_ > 0 ? report.seconds / static_cast<double>(steps_) : 0;
+  }
+
+ private:
+  const int epochs_;
+  const int64_t total_steps_;
+  const TrainingProgressCallback& progress_;
+  Stopwatch watch_;
+  int epoch_ = 0;
+  double learning_rate_ = 0;
+  int64_t steps_ = 0, epoch_steps_ = 0;
+  double epoch_sum_ = 0;
 };
 
 }  // namespace meshae

@@ -56,6 +56,13 @@ TrainingRequest MatcherRequest(int epochs, const std::string& checkpoint_dir = "
   return r;
 }
 
+// A store that loads every version completely before listing it, as the server's does.
+std::unique_ptr<ModelStore> CheckedStore(const std::string& dir) {
+  ModelStoreOptions options;
+  options.check_loaded = [](const StoredModel& m) { return CheckStoredModelLoads(m); };
+  return ModelStore::Open(dir, options).value();
+}
+
 class MatcherKindTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -209,11 +216,7 @@ TEST_F(MatcherKindTest, RequestsThatDoNotApplyToTheMatcherAreRefused) {
 }
 
 TEST_F(MatcherKindTest, AStoredMatcherHasNoBasisLoadsBackAndServesLearnedMatches) {
-  std::unique_ptr<ModelStore> store = [] {
-    ModelStoreOptions options;
-    options.check_loaded = [](const StoredModel& m) { return CheckStoredModelLoads(m); };
-    return ModelStore::Open(scratch_->Sub("store"), options).value();
-  }();
+  std::unique_ptr<ModelStore> store = CheckedStore(scratch_->Sub("store"));
   ModelManifest manifest = trained_->manifest;
   manifest.name = "tiny-matcher";
   const std::shared_ptr<const StoredModel> stored =
@@ -267,9 +270,7 @@ TEST_F(MatcherKindTest, AModelTrainedOnLearnedMapsCarriesItsMatcherAndEncodesWit
   const nlohmann::json training = nlohmann::json::parse(linear.manifest.training_json);
   EXPECT_GT(training.at("learned_edges").get<int>(), 0);
 
-  ModelStoreOptions options;
-  options.check_loaded = [](const StoredModel& m) { return CheckStoredModelLoads(m); };
-  std::unique_ptr<ModelStore> store = ModelStore::Open(scratch_->Sub("store-learned"), options).value();
+  std::unique_ptr<ModelStore> store = CheckedStore(scratch_->Sub("store-learned"));
   ModelManifest manifest = linear.manifest;
   manifest.name = "linear-on-learned";
   ASSERT_TRUE(store->Publish(manifest, linear.basis_or_null(), linear.write_files).ok());
@@ -312,9 +313,7 @@ TEST_F(MatcherKindTest, AnAutoencoderTrainsOnLearnedMapsEndToEnd) {
   ASSERT_EQ(ae.training.epoch_losses.size(), 2u);
   EXPECT_TRUE(std::isfinite(ae.training.epoch_losses.back()));
   EXPECT_TRUE(nlohmann::json::parse(ae.manifest.config_json).at("matcher").is_object());
-  ModelStoreOptions options;
-  options.check_loaded = [](const StoredModel& m) { return CheckStoredModelLoads(m); };
-  std::unique_ptr<ModelStore> store = ModelStore::Open(scratch_->Sub("store-ae-learned"), options).value();
+  std::unique_ptr<ModelStore> store = CheckedStore(scratch_->Sub("store-ae-learned"));
   ModelManifest manifest = ae.manifest;
   manifest.name = "ae-on-learned";
   ASSERT_TRUE(store->Publish(manifest, ae.basis_or_null(), ae.write_files).ok());
