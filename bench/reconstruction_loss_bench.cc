@@ -1,4 +1,5 @@
-// The autoencoder's distance loss L2 (core/nn/reconstruction_loss.h), forward + backward, at template sizes of the
+// The autoencoder's distance loss L2 (core/nn/reconstruction_loss.h), forward + backward, Euclidean (row blocks)
+// and squared (the paper's, closed form), at template sizes of the
 // real collections (FAUST_r ~5k vertices, GALLOP 12.8k-15.4k; the paper caps the subset at 20k), against the same
 // loss written with torch::cdist and autograd (the previous code; its m x m intermediates and cdist's CPU backward
 // are why DistanceLoss computes its own gradient block by block).
@@ -12,7 +13,7 @@
 namespace meshae::nn {
 namespace {
 
-void RunLoss(benchmark::State& state, bool with_cdist) {
+void RunLoss(benchmark::State& state, bool with_cdist, DistanceLossForm form = DistanceLossForm::kEuclidean) {
   const int64_t n = state.range(0);
   at::set_num_threads(static_cast<int>(state.range(1)));
   torch::manual_seed(0);
@@ -24,7 +25,11 @@ void RunLoss(benchmark::State& state, bool with_cdist) {
     if (with_cdist) {
       loss = (torch::cdist(target, target) - torch::cdist(predicted, predicted)).pow(2).mean();
     } else {
-      loss = ReconstructionLoss(predicted, target, 1.0, 1 << 30, nullptr);
+      ReconstructionLossOptions options;
+      options.distance_weight = 1.0;
+      options.max_vertices = 1 << 30;
+      options.form = form;
+      loss = ReconstructionLoss(predicted, target, options, nullptr);
     }
     loss.backward();
     benchmark::DoNotOptimize(predicted.grad().data_ptr());
@@ -33,8 +38,10 @@ void RunLoss(benchmark::State& state, bool with_cdist) {
 
 void BM_DistanceLoss(benchmark::State& state) { RunLoss(state, false); }
 void BM_DistanceLossCdistAutograd(benchmark::State& state) { RunLoss(state, true); }
+void BM_SquaredDistanceLoss(benchmark::State& state) { RunLoss(state, false, DistanceLossForm::kSquared); }
 
 BENCHMARK(BM_DistanceLoss)->ArgsProduct({{5000, 15000}, {1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SquaredDistanceLoss)->ArgsProduct({{5000, 15000}, {1}})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_DistanceLossCdistAutograd)->ArgsProduct({{5000}, {1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

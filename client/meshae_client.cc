@@ -565,6 +565,8 @@ class Client::Impl {
       o->set_lr_step_epochs(a.lr_step_epochs);
       o->set_lr_gamma(a.lr_gamma);
       if (a.distance_loss_weight.has_value()) o->set_distance_loss_weight(*a.distance_loss_weight);
+      o->set_distance_loss_form(a.distance_loss_form);
+      o->set_loss_reduction(a.loss_reduction);
       o->set_seed(a.seed);
       o->set_dropout(a.dropout);
       o->set_dropout_probability(a.dropout_probability);

@@ -196,6 +196,8 @@ struct AutoencoderOptionsData {
   int lr_step_epochs = 0;
   double lr_gamma = 0;
   std::optional<double> distance_loss_weight;  // unset: 0 with ground-truth maps, 10 otherwise
+  std::string distance_loss_form;  // "" (the server's: squared) | "squared" | "euclidean"
+  std::string loss_reduction;      // "" (the server's: mean) | "mean" | "sum"
   uint64_t seed = 0;
   bool dropout = false;
   double dropout_probability = 0;    // 0: the server's default (0.5)
@@ -208,6 +210,7 @@ struct AutoencoderOptionsData {
   bool any_set() const {
     return !pooling.empty() || latent_features != 0 || width != 0 || blocks != 0 || epochs != 0 ||
            learning_rate != 0 || lr_step_epochs != 0 || lr_gamma != 0 || distance_loss_weight.has_value() ||
+           !distance_loss_form.empty() || !loss_reduction.empty() ||
            seed != 0 || dropout || dropout_probability != 0 || !augment_rotation_axis.empty() || augment_scale != 0 ||
            weight_average_decay != 0 || !matmul_precision.empty() || k_eig != 0 || xyz_in_code;
   }

@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/common/status_macros.h"
 #include "core/nn/matmul_precision.h"
+#include "core/nn/reconstruction_loss_options.h"
 #include "core/service/model_kinds.h"
 #include "wire/draco_wire.h"
 
@@ -183,6 +184,20 @@ absl::Status TrainingFromProto(const pb::AutoencoderOptions& options, TrainingRe
                                                               "distance_loss_weight"));
     r.distance_loss_weight = w;
   }
+  if (!options.distance_loss_form().empty()) {
+    absl::StatusOr<nn::DistanceLossForm> form = nn::ParseDistanceLossForm(options.distance_loss_form());
+    if (!form.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("autoencoder.distance_loss_form: ", form.status().message()));
+    }
+    t.distance_loss_form = *form;
+  }
+  if (!options.loss_reduction().empty()) {
+    absl::StatusOr<nn::LossReduction> reduction = nn::ParseLossReduction(options.loss_reduction());
+    if (!reduction.ok()) {
+      return absl::InvalidArgumentError(absl::StrCat("autoencoder.loss_reduction: ", reduction.status().message()));
+    }
+    t.loss_reduction = *reduction;
+  }
   absl::StatusOr<int> axis = ParseRotationAxis(options.augment_rotation_axis());
   if (!axis.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("autoencoder.augment_rotation_axis: ", axis.status().message()));
@@ -264,8 +279,9 @@ absl::StatusOr<TrainingRequest> TrainingRequestFromProto(const pb::TrainRequest&
   if (!request.matcher_model().empty() && !(r.maps && *r.maps == PointMapSource::kLearned)) {
     return absl::InvalidArgumentError("matcher_model applies to maps \"learned\" only");
   }
-  if (r.maps && *r.maps == PointMapSource::kLearned && request.matcher_model().empty()) {
-    return absl::InvalidArgumentError("maps \"learned\" needs matcher_model, the name of a matcher model");
+  if (!request.matcher_model().empty() && request.has_matcher()) {
+    return absl::InvalidArgumentError(
+        "matcher options train a new matcher, matcher_model reuses one: set one of them, not both");
   }
   if (request.has_matcher()) {
     r.matcher_options_given = true;

@@ -27,6 +27,9 @@ std::string RecordedRequest(const pb::TrainRequest& request) {
 
 absl::Status MeshaeServiceImpl::AttachMatcher(const pb::TrainRequest& request, TrainingRequest& training) const {
   if (!training.maps || *training.maps != PointMapSource::kLearned) return absl::OkStatus();
+  // No matcher named: the job trains one first, with the request's matcher options (TrainingRequestFromProto
+  // refuses both together).
+  if (request.matcher_model().empty()) return absl::OkStatus();
   MESHAE_ASSIGN_OR_RETURN(const LatentService::ServedModel served, latent_->Resolve(request.matcher_model(), 0));
   if (served.matcher == nullptr) {
     return absl::FailedPreconditionError(absl::StrCat("matcher_model ", request.matcher_model(), " is a ",

@@ -138,6 +138,12 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
   cmd->add_option("--distance-loss-weight", args->distance_loss_weight,
                   "lambda of the distance loss (default: 0 with ground-truth maps, 10 otherwise)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--distance-form", ae.distance_loss_form,
+                  "distances of the distance loss: squared (the server's default, the paper's) or euclidean")
+      ->check(CLI::IsMember({"squared", "euclidean"}));
+  cmd->add_option("--loss-reduction", ae.loss_reduction,
+                  "reduce the loss terms by mean (the server's default) or sum (the paper's Frobenius norms)")
+      ->check(CLI::IsMember({"mean", "sum"}));
   cmd->add_option("--seed", ae.seed, "autoencoder seed (weights, shuffles)");
   cmd->add_flag("--dropout", ae.dropout, "autoencoder dropout (default off)");
   cmd->add_option("--dropout-probability", ae.dropout_probability,

@@ -131,16 +131,26 @@ torch::Tensor RowRotation(int axis, double angle, const torch::TensorOptions& op
 
 }  // namespace
 
+nn::ReconstructionLossOptions LossOptionsOf(const AutoencoderTrainingOptions& options) {
+  nn::ReconstructionLossOptions loss;
+  loss.distance_weight = options.distance_loss_weight;
+  loss.form = options.distance_loss_form;
+  loss.reduction = options.loss_reduction;
+  loss.max_vertices = options.distance_loss_max_vertices;
+  return loss;
+}
+
 absl::StatusOr<double> AutoencoderLoss(const AutoencoderModel& model, const AutoencoderExample& example,
-                                       double distance_loss_weight) {
+                                       const nn::ReconstructionLossOptions& loss) {
   MESHAE_ASSIGN_OR_RETURN(std::vector<ExampleTensors> tensors, ToTensors(model, {example}));
   torch::NoGradGuard no_grad;
   AutoencoderModel::Impl& impl = model.impl();
   const ExampleTensors& t = tensors.front();
   const torch::Tensor z = impl.network->Encode(t.xyz, t.ops, t.pool);
   const torch::Tensor predicted = impl.network->Decode(z, impl.templates[t.template_index]);
-  return nn::ReconstructionLoss(predicted, t.target, distance_loss_weight, std::numeric_limits<int>::max(), nullptr)
-      .item<double>();
+  nn::ReconstructionLossOptions every_vertex = loss;
+  every_vertex.max_vertices = std::numeric_limits<int>::max();
+  return nn::ReconstructionLoss(predicted, t.target, every_vertex, nullptr).item<double>();
 }
 
 absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
@@ -157,6 +167,7 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
     for (nn::TemplateTensors& t : impl.templates) nn::AddBFloat16Copies(t.ops);
   }
   nn::MeshAutoencoder& network = impl.network;
+  const nn::ReconstructionLossOptions loss_options = LossOptionsOf(options);
 
   torch::optim::Adam optimizer(network->parameters(), torch::optim::AdamOptions(options.learning_rate)
                                                           .betas({options.beta1, options.beta2}));
@@ -214,8 +225,7 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
         }
         const torch::Tensor z = network->Encode(xyz, t.ops, t.pool);
         const torch::Tensor predicted = network->Decode(z, impl.templates[t.template_index]);
-        const torch::Tensor loss = nn::ReconstructionLoss(predicted, target, options.distance_loss_weight,
-                                                          options.distance_loss_max_vertices, &generator);
+        const torch::Tensor loss = nn::ReconstructionLoss(predicted, target, loss_options, &generator);
         loss.backward();
         optimizer.step();
         if (average) average->Update();

@@ -2,10 +2,10 @@
 // lr x 0.7 every 50 epochs, seeded shuffles, checkpoints every N epochs and resumption from the last one.
 //
 // Loss per example: L1 = (1/#V_t) sum_v ||Xhat_v - X_s[T_ts[v]]||^2, plus lambda L2 with
-// L2 = mean over pairs (a, b) of a vertex subset S of (||X_a - X_b|| - ||Xhat_a - Xhat_b||)^2, the SAME index set
-// S for both distance matrices (all template vertices, or a random `distance_loss_max_vertices` of them, drawn
-// afresh every step). lambda 0 (the default with ground-truth maps) skips L2. The loss itself:
-// core/nn/reconstruction_loss.h.
+// L2 = mean over pairs (a, b) of a vertex subset S of (D(X_a, X_b) - D(Xhat_a, Xhat_b))^2, D the squared distance
+// (the paper's) or the distance, the SAME index set S for both distance matrices (all template vertices, or a
+// random `distance_loss_max_vertices` of them, drawn afresh every step); sums instead of means as an option.
+// lambda 0 (the default with ground-truth maps) skips L2. The loss itself: core/nn/reconstruction_loss.h.
 #pragma once
 
 #include <array>
@@ -25,6 +25,7 @@
 #include "core/model/autoencoder_model.h"
 #include "core/model/training_progress.h"
 #include "core/nn/matmul_precision.h"
+#include "core/nn/reconstruction_loss_options.h"
 #include "core/spectral/mesh_operators.h"
 
 namespace meshae {
@@ -51,6 +52,9 @@ struct AutoencoderTrainingOptions {
   double lr_gamma = 0.7;
   double distance_loss_weight = 0;  // lambda
   int distance_loss_max_vertices = 20000;
+  // How L2 measures distances and how both terms are reduced (core/nn/reconstruction_loss_options.h).
+  nn::DistanceLossForm distance_loss_form = nn::DistanceLossForm::kSquared;
+  nn::LossReduction loss_reduction = nn::LossReduction::kMean;
   uint64_t seed = 0;                // shuffles, dropout, distance-loss subsets and augmentation angles
   // Augmentation: each step turns the input and its target by one random angle about this coordinate axis
   // (0 x, 1 y, 2 z) through the shape's centre; -1: off (the paper's setting). The encoder reads xyz, which is not
@@ -80,6 +84,9 @@ struct AutoencoderTrainingOptions {
 // (core/service/training_request.h) runs on every request and TrainAutoencoder on its arguments.
 absl::Status CheckAutoencoderTrainingOptions(const AutoencoderTrainingOptions& options);
 
+// The loss settings of `options` (weight, form, reduction, subset size).
+nn::ReconstructionLossOptions LossOptionsOf(const AutoencoderTrainingOptions& options);
+
 // "x", "y", "z" -> 0, 1, 2 and "" -> -1 (off), for AutoencoderTrainingOptions::augment_rotation_axis;
 // InvalidArgument for anything else (quoting at most its first 16 characters).
 absl::StatusOr<int> ParseRotationAxis(std::string_view name);
@@ -98,6 +105,6 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
 
 // The training loss (L1 + lambda L2 over all template vertices) of `model` on one example, without training.
 absl::StatusOr<double> AutoencoderLoss(const AutoencoderModel& model, const AutoencoderExample& example,
-                                       double distance_loss_weight = 0);
+                                       const nn::ReconstructionLossOptions& loss = {});
 
 }  // namespace meshae

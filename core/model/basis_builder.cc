@@ -125,6 +125,14 @@ MeshOperatorOptions TemplateOperatorOptions(const BasisBuildOptions& options) {
 }
 
 absl::Status CheckBasisBuildOptions(const BasisBuildOptions& options) {
+  MESHAE_RETURN_IF_ERROR(CheckBasisBuildSettings(options));
+  if (options.maps == PointMapSource::kLearned && options.matcher == nullptr) {
+    return absl::InvalidArgumentError("maps 'learned' needs a matcher (a matcher model by name or directory)");
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CheckBasisBuildSettings(const BasisBuildOptions& options) {
   if (options.k1 < 1 || options.k2 < 1 || options.k2 > options.k1 || options.k1 > kMaxBasisSize) {
     return absl::InvalidArgumentError(absl::StrCat("need 1 <= k2 <= k1 <= ", kMaxBasisSize, ", got k1 = ", options.k1,
                                                    ", k2 = ", options.k2));
@@ -134,12 +142,7 @@ absl::Status CheckBasisBuildOptions(const BasisBuildOptions& options) {
                                                    options.k1));
   }
   if (options.threads < 1) return absl::InvalidArgumentError(absl::StrCat("threads ", options.threads, " < 1"));
-  if (options.maps == PointMapSource::kLearned) {
-    if (options.matcher == nullptr) {
-      return absl::InvalidArgumentError("maps 'learned' needs a matcher (a matcher model by name or directory)");
-    }
-    MESHAE_RETURN_IF_ERROR(CheckLearnedMatchOptions(options.learned_match));
-  }
+  if (options.maps == PointMapSource::kLearned) MESHAE_RETURN_IF_ERROR(CheckLearnedMatchOptions(options.learned_match));
   return absl::OkStatus();
 }
 

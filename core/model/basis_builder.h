@@ -63,6 +63,9 @@ inline constexpr int kMaxBasisSize = 512;
 // InvalidArgument naming the option: need 1 <= k2 <= k1 <= kMaxBasisSize, template_k_eig >= k1, threads >= 1, a
 // matcher for learned maps.
 absl::Status CheckBasisBuildOptions(const BasisBuildOptions& options);
+// The same but the matcher's presence, for a training that trains its matcher before the basis
+// (core/service/model_trainer.h).
+absl::Status CheckBasisBuildSettings(const BasisBuildOptions& options);
 
 struct BasisBuildProgress {
   std::string stage;  // "operators" (reading included), "maps", "basis"

@@ -64,11 +64,36 @@ torch::Tensor DistanceLoss(const torch::Tensor& predicted, const torch::Tensor& 
   return DistanceLossFunction::apply(predicted, target.detach());
 }
 
-torch::Tensor ReconstructionLoss(const torch::Tensor& predicted, const torch::Tensor& target, double distance_weight,
-                                 int max_vertices, std::mt19937_64* generator) {
-  torch::Tensor loss = (predicted - target).pow(2).sum(1).mean();
-  if (distance_weight <= 0) return loss;
+torch::Tensor SquaredDistanceLoss(const torch::Tensor& predicted, const torch::Tensor& target) {
+  const int64_t m = predicted.size(0);
+  if (m == 0) return torch::zeros({}, predicted.options());
+  // Double: the moments are sums over every vertex, and the loss of a good fit is tiny beside each of them.
+  const torch::Tensor p0 = predicted.to(torch::kFloat64), t0 = target.detach().to(torch::kFloat64);
+  const torch::Tensor p = p0 - p0.mean(0, /*keepdim=*/true);
+  const torch::Tensor t = t0 - t0.mean(0, /*keepdim=*/true);
+  const torch::Tensor e = p - t;
+  const torch::Tensor u = (e * (p + t)).sum(1);  // |p|^2 - |t|^2, without the cancellation of the difference
+  // 3 x 3 moments as elementwise products summed over the vertices: exact float64, whatever the matmul precision.
+  auto moment = [](const torch::Tensor& a, const torch::Tensor& b) {
+    return (a.unsqueeze(2) * b.unsqueeze(1)).sum(0);  // a^T b
+  };
+  auto trace_of_product = [](const torch::Tensor& a, const torch::Tensor& b) { return (a * b.t()).sum(); };
+  const torch::Tensor ee = moment(e, e), pp = moment(p, p), tt = moment(t, t);
+  const torch::Tensor et = moment(e, t), ep = moment(e, p);
+  const torch::Tensor g_norm = trace_of_product(ee, pp) + 2.0 * trace_of_product(et, ep) + trace_of_product(tt, ee);
+  const double md = static_cast<double>(m);
+  const torch::Tensor sum = 2.0 * md * u.pow(2).sum() + 2.0 * u.sum().pow(2) + 4.0 * g_norm;
+  return (sum / (md * md)).to(predicted.scalar_type());
+}
+
+torch::Tensor ReconstructionLoss(const torch::Tensor& predicted, const torch::Tensor& target,
+                                 const ReconstructionLossOptions& options, std::mt19937_64* generator) {
+  const bool sum = options.reduction == LossReduction::kSum;
+  const torch::Tensor squared_errors = (predicted - target).pow(2).sum(1);
+  torch::Tensor loss = sum ? squared_errors.sum() : squared_errors.mean();
+  if (options.distance_weight <= 0) return loss;
   const int64_t n = target.size(0);
+  const int max_vertices = std::max(2, options.max_vertices);
   torch::Tensor p = predicted, t = target;
   if (n > max_vertices) {
     std::vector<int64_t> all(n);
@@ -79,7 +104,10 @@ torch::Tensor ReconstructionLoss(const torch::Tensor& predicted, const torch::Te
     p = predicted.index_select(0, subset);  // the SAME subset for both distance matrices
     t = target.index_select(0, subset);
   }
-  return loss + distance_weight * DistanceLoss(p, t);
+  const torch::Tensor l2 =
+      options.form == DistanceLossForm::kSquared ? SquaredDistanceLoss(p, t) : DistanceLoss(p, t);
+  const double pairs = static_cast<double>(p.size(0)) * static_cast<double>(p.size(0));
+  return loss + (sum ? options.distance_weight * pairs : options.distance_weight) * l2;
 }
 
 }  // namespace meshae::nn

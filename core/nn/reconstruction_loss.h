@@ -1,17 +1,31 @@
 // The autoencoder's training loss (docs/design.md section 7): L1 + lambda L2, where
-//   L1 = mean over template vertices v of ||Xhat_v - X_v||^2                       (point-to-point)
-//   L2 = mean over pairs (a, b) of a vertex subset S of (||X_a - X_b|| - ||Xhat_a - Xhat_b||)^2   (distances)
-// X the target on the template's ordering, Xhat the reconstruction, S every vertex or, above `max_vertices`, a
-// random subset of that many, the SAME S for both distance matrices.
+//   L1 = sum (or mean) over template vertices v of ||Xhat_v - X_v||^2                         (point-to-point)
+//   L2 = sum (or mean) over pairs (a, b) of a vertex subset S of (D(X_a, X_b) - D(Xhat_a, Xhat_b))^2 (distances)
+// X the target on the template's ordering, Xhat the reconstruction, D the squared (the paper's) or plain
+// Euclidean distance, S every vertex or, above `max_vertices`, a random subset of that many, the SAME S for both
+// distance matrices. The options: core/nn/reconstruction_loss_options.h.
 #pragma once
 
 #include <random>
 
 #include <torch/torch.h>
 
+#include "core/nn/reconstruction_loss_options.h"
+
 namespace meshae::nn {
 
-// L2 over every pair of rows of `predicted` and `target` (both m by 3), differentiable in `predicted`.
+// L2 with squared distances, mean over every pair of rows of `predicted` and `target` (both m by 3), exact and in
+// O(m): with both sets centred (distances do not see translations), p_a the predicted and t_a the target rows,
+//   u_a = |p_a|^2 - |t_a|^2,  G = P P^T - T T^T = E P^T + T E^T  (E = P - T),
+//   D^P_ab - D^T_ab = u_a + u_b - 2 G_ab, and G 1 = 0 (centred), so
+//   sum_ab (D^P_ab - D^T_ab)^2 = 2 m sum_a u_a^2 + 2 (sum_a u_a)^2 + 4 ||G||_F^2,
+//   ||G||_F^2 = tr(E^T E P^T P) + 2 tr(E^T T E^T P) + tr(T^T T E^T E)   (3 x 3 moments).
+// Every term is a sum of squares of small quantities (E and u vanish at a perfect fit), so nothing cancels; it is
+// evaluated in double and differentiated by autograd.
+torch::Tensor SquaredDistanceLoss(const torch::Tensor& predicted, const torch::Tensor& target);
+
+// L2 with Euclidean distances, mean over every pair of rows of `predicted` and `target` (both m by 3),
+// differentiable in `predicted`.
 // Why not torch::cdist and autograd: that builds and keeps several m by m matrices per step (5k vertices: 100 MB
 // each; GALLOP's 15k: 900 MB), whose fresh pages alone cost seconds per step where page faults are slow
 // (core/common/memory_reuse.h), and cdist's CPU backward is slow anyway (docs/benchmarks.md). This computes the
@@ -20,9 +34,9 @@ namespace meshae::nn {
 // with P and D the predicted and target distances, from centred coordinates (|a|^2 + |b|^2 - 2 a.b).
 torch::Tensor DistanceLoss(const torch::Tensor& predicted, const torch::Tensor& target);
 
-// `predicted` and `target` #V by 3; `distance_weight` = lambda (0: L1 alone).
-// `generator` draws the subset when #V > max_vertices (null: the first max_vertices vertices).
-torch::Tensor ReconstructionLoss(const torch::Tensor& predicted, const torch::Tensor& target, double distance_weight,
-                                 int max_vertices, std::mt19937_64* generator);
+// `predicted` and `target` #V by 3. `generator` draws the subset when #V > options.max_vertices (null: the first
+// max_vertices vertices). A float32 scalar.
+torch::Tensor ReconstructionLoss(const torch::Tensor& predicted, const torch::Tensor& target,
+                                 const ReconstructionLossOptions& options, std::mt19937_64* generator);
 
 }  // namespace meshae::nn

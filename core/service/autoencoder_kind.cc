@@ -26,6 +26,8 @@ Json TrainingOptionsJson(const AutoencoderTrainingOptions& o) {
           {"lr_gamma", o.lr_gamma},
           {"distance_loss_weight", o.distance_loss_weight},
           {"distance_loss_max_vertices", o.distance_loss_max_vertices},
+          {"distance_loss_form", nn::DistanceLossFormName(o.distance_loss_form)},
+          {"loss_reduction", nn::LossReductionName(o.loss_reduction)},
           {"seed", o.seed},
           {"augment_rotation_axis", o.augment_rotation_axis},
           {"augment_scale", o.augment_scale},

@@ -6,6 +6,10 @@
 //   autoencoder / global pooling: basis -> examples (operators with gradients, maps, targets) -> TrainAutoencoder
 //                                 -> manifest + weights;
 //   matcher:                      operators and WKS of the train shapes -> TrainMatcher -> manifest + weights.
+// A kind built on a basis with maps "learned" and no matcher given (`train_matcher`) first trains one, as the
+// matcher kind would, on the same train shapes (stages "matcher-operators", "matcher-training"), builds its basis
+// on that matcher's maps and publishes one model that carries the matcher (EmbedMatcher): the unsupervised
+// pipeline, from meshes with no correspondence to a served latent space (docs/design.md section 8).
 // Serving a trained model needs none of this: core/service/codec_loader.h.
 #pragma once
 
@@ -38,17 +42,22 @@ struct ModelTrainingSpec {
   AutoencoderTrainingOptions training;
   MatcherConfig matcher;           // the matcher kind: the network and its training
   MatcherTrainingOptions matcher_training;
+  // Maps "learned" with no matcher in `build`: train one first (with `matcher` and `matcher_training`; its
+  // checkpoints go to <training.checkpoint_dir>/matcher and resume with the autoencoder's).
+  bool train_matcher = false;
   BasisBuildOptions build;         // k1, k2, maps, matching; its cache is replaced by the one passed in
   std::string dataset_label;       // what the manifest records as the dataset
   std::string split;               // the split whose train shapes the model learns from
 };
 
 struct ModelTrainingProgress {
-  std::string stage;  // "operators", "maps", "basis" (the basis build), "examples", "training"
+  // "operators", "maps", "basis" (the basis build), "examples", "training"; before them, when the pipeline trains
+  // its matcher, "matcher-operators" and "matcher-training".
+  std::string stage;
   int64_t step = 0;   // 1-based within the stage
   int64_t total = 0;
   std::string item;
-  // Stage "training" only:
+  // The training stages only ("training", "matcher-training"; epochs > 0 there, 0 elsewhere):
   int epoch = 0;
   int epochs = 0;
   double loss = -1;         // this step's loss

@@ -89,7 +89,7 @@ absl::Status TrainingJobs::Prepare(Job& job) {
   }
   job.dataset = *std::move(dataset);
   MESHAE_ASSIGN_OR_RETURN(job.spec, ResolveTraining(r.training, job.dataset));
-  if (records_ != nullptr && KindInfo(job.spec.kind).learned) {
+  if (records_ != nullptr && (KindInfo(job.spec.kind).learned || job.spec.train_matcher)) {
     // Every epoch, so that an interruption loses at most one; resumption reads the newest.
     job.spec.training.checkpoint_dir = records_->FilesDirectory(job.status.id) + "/checkpoints";
     job.spec.training.checkpoint_every = 1;
@@ -402,7 +402,7 @@ ModelTrainingCallback TrainingJobs::ProgressOf(const std::shared_ptr<Job>& job) 
       s.step = p.step;
       s.total_steps = p.total;
       s.elapsed_seconds = SecondsBetween(job->started, now);
-      if (p.stage == "training") {
+      if (p.epochs > 0) {  // "training" and "matcher-training"
         // Called after each step: the trainer's own ETA and the epoch's running mean loss.
         s.epoch = p.epoch;
         s.epochs = p.epochs;

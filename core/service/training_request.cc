@@ -32,7 +32,8 @@ absl::StatusOr<BasisBuildOptions> ResolveBasis(const TrainingRequest& request, c
   if (build.maps == PointMapSource::kGroundTruth && !has_ground_truth) {
     return absl::FailedPreconditionError("maps 'gt': the training data has no ground-truth correspondence");
   }
-  MESHAE_RETURN_IF_ERROR(CheckBasisBuildOptions(build));
+  // Learned maps without a matcher: the pipeline trains one first (TrainsItsMatcher).
+  MESHAE_RETURN_IF_ERROR(CheckBasisBuildSettings(build));
   return build;
 }
 
@@ -66,6 +67,11 @@ TrainingDefaults TrainingDefaultsFor(DatasetLayout layout) {
   return defaults;
 }
 
+bool TrainsItsMatcher(const TrainingRequest& request) {
+  return KindInfo(request.kind).needs_basis && request.maps == PointMapSource::kLearned &&
+         request.build.matcher == nullptr;
+}
+
 absl::Status CheckTrainingRequest(const TrainingRequest& request) {
   const ModelKindInfo& kind = KindInfo(request.kind);
   if (kind.train == nullptr) {
@@ -82,15 +88,16 @@ absl::Status CheckTrainingRequest(const TrainingRequest& request) {
     return absl::InvalidArgumentError(absl::StrCat("autoencoder options apply to learned kinds, not '",
                                                    std::string(kind.name), "'"));
   }
-  if (request.matcher_options_given && !kind.matcher_options) {
-    return absl::InvalidArgumentError(absl::StrCat("matcher options apply to the matcher kind, not '",
+  if (request.matcher_options_given && !kind.matcher_options && !TrainsItsMatcher(request)) {
+    return absl::InvalidArgumentError(absl::StrCat("matcher options apply to the matcher kind and to a kind "
+                                                   "trained on maps 'learned' without a matcher, not '",
                                                    std::string(kind.name), "'"));
   }
   if (!kind.needs_basis && (request.basis_options_given || request.k1 || request.k2 || request.maps)) {
     return absl::InvalidArgumentError(absl::StrCat("kind '", std::string(kind.name),
                                                    "' has no latent basis: k1, k2 and maps do not apply"));
   }
-  if (kind.matcher_options) {
+  if (kind.matcher_options || TrainsItsMatcher(request)) {
     MESHAE_RETURN_IF_ERROR(CheckMatcherConfig(request.matcher));
     MESHAE_RETURN_IF_ERROR(CheckMatcherTrainingOptions(request.matcher_training));
   }
@@ -121,7 +128,8 @@ absl::StatusOr<ModelTrainingSpec> ResolveTraining(const TrainingRequest& request
     spec.build.cache = nullptr;
   }
   if (kind.learned) MESHAE_RETURN_IF_ERROR(ResolveLearned(request, defaults, spec));
-  if (kind.matcher_options) {
+  spec.train_matcher = TrainsItsMatcher(request);
+  if (kind.matcher_options || spec.train_matcher) {
     spec.matcher = request.matcher;
     spec.matcher_training = request.matcher_training;
   }

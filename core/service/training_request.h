@@ -45,15 +45,20 @@ struct TrainingRequest {
   std::optional<int> latent_features;  // empty: the dataset's F (x k2 for global pooling)
   AutoencoderTrainingOptions training;
   std::optional<double> distance_loss_weight;  // empty: 0 with ground-truth maps, 10 otherwise (section 7)
-  // The matcher kind only: its network and training.
+  // The matcher kind, and a kind that trains its own matcher (TrainsItsMatcher): the matcher's network and
+  // training.
   MatcherConfig matcher;
   MatcherTrainingOptions matcher_training;
-  bool matcher_options_given = false;  // refused for another kind, as learned_options_given
+  bool matcher_options_given = false;  // refused for other requests, as learned_options_given
   bool basis_options_given = false;    // k1, k2 or maps were given: refused for a kind without a basis
   // Learned-kind settings were given (a front end sets this when its request carried any): refused for a kind that
   // is not learned, rather than silently ignored.
   bool learned_options_given = false;
 };
+
+// Maps "learned" asked for explicitly, by a kind with a basis, with no matcher in `build`: the pipeline then trains
+// the matcher first (ModelTrainingSpec::train_matcher) on the same train shapes.
+bool TrainsItsMatcher(const TrainingRequest& request);
 
 // The checks that need no dataset (the kind, the detail, learned options given to a kind that is not learned, the
 // training options, k2 <= k1 when both are set), so that a front end refuses them before it reads or writes any

@@ -1,6 +1,7 @@
 // The handlers in process: a real grpc::Server with MeshaeServiceImpl, called through the generated stub over
 // its in-process channel. Every refusal goes through the one status mapping (auth included), the pool's
 // admission, and a small model trained and served end to end.
+#include <algorithm>
 #include <chrono>
 #include <future>
 #include <memory>
@@ -92,7 +93,8 @@ class HandlersTest : public ::testing::Test {
 
   // Trains LinearTrainRequest(name) and waits until it is published.
   static pb::Operation TrainAndWait(const std::string& name) { return TrainAndWait(LinearTrainRequest(name)); }
-  static pb::Operation TrainAndWait(const pb::TrainRequest& request) {
+  // `stages`: when given, every stage the watch reported, in order, each once.
+  static pb::Operation TrainAndWait(const pb::TrainRequest& request, std::vector<std::string>* stages = nullptr) {
     pb::Operation op;
     const grpc::Status started = stub_->Train(Context().get(), request, &op);
     EXPECT_TRUE(started.ok()) << started.error_message();
@@ -101,6 +103,7 @@ class HandlersTest : public ::testing::Test {
     auto context = Context();
     auto reader = stub_->WatchOperation(context.get(), get);
     while (reader->Read(&op)) {
+      if (stages != nullptr && (stages->empty() || stages->back() != op.stage())) stages->push_back(op.stage());
     }
     EXPECT_TRUE(reader->Finish().ok());
     return op;
@@ -466,9 +469,12 @@ TEST_F(HandlersTest, TrainsAMatcherThatMatchesAndBuildsAnotherModelsMaps) {
   pb::Operation op;
   pb::TrainRequest no_matcher = LinearTrainRequest("x");
   no_matcher.set_maps("learned");
+  no_matcher.set_matcher_model("matcher");
+  no_matcher.mutable_matcher()->set_epochs(2);  // options for a new matcher and a matcher to reuse: which?
   s = stub_->Train(Context().get(), no_matcher, &op);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(s.error_message().find("matcher_model"), std::string::npos) << s.error_message();
+  no_matcher.clear_matcher();
   no_matcher.set_matcher_model("no-such-matcher");
   EXPECT_EQ(stub_->Train(Context().get(), no_matcher, &op).error_code(), grpc::StatusCode::NOT_FOUND);
   // A model trained on learned maps carries its matcher and may lend it; a plain linear model has none.
@@ -495,6 +501,51 @@ TEST_F(HandlersTest, TrainsAMatcherThatMatchesAndBuildsAnotherModelsMaps) {
   with_k1.set_name("matcher2");
   with_k1.set_k1(12);
   EXPECT_EQ(stub_->Train(Context().get(), with_k1, &op).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+// Maps "learned" with no matcher_model: one job trains the matcher (its stages watched), builds the basis on its
+// maps and publishes one model that carries it; Encode and Decode go through it; matcher options it cannot use
+// are refused.
+TEST_F(HandlersTest, TrainsItsOwnMatcherForLearnedMapsAndPublishesOneModel) {
+  pb::TrainRequest request = LinearTrainRequest("unsupervised");
+  request.set_maps("learned");
+  pb::MatcherOptions* m = request.mutable_matcher();
+  m->set_k(10);
+  m->set_width(16);
+  m->set_blocks(1);
+  m->set_features(16);
+  m->set_epochs(2);
+  std::vector<std::string> stages;
+  const pb::Operation trained = TrainAndWait(request, &stages);
+  ASSERT_EQ(trained.state(), pb::Operation::SUCCEEDED) << trained.error_message();
+  // The watch may merge short stages; the matcher's training spans its epochs.
+  EXPECT_NE(std::find(stages.begin(), stages.end(), "matcher-training"), stages.end());
+  pb::ModelRef ref;
+  ref.set_name("unsupervised");
+  pb::ModelInfo info;
+  ASSERT_TRUE(stub_->GetModel(Context().get(), ref, &info).ok());
+  EXPECT_EQ(info.kind(), "linear");
+  pb::EncodeRequest encode;
+  *encode.mutable_model() = ref;
+  *encode.mutable_mesh() = TestMesh();
+  pb::EncodeResponse encoded;
+  grpc::Status s = stub_->Encode(Context().get(), encode, &encoded);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  // The model lends its matcher to Match too.
+  pb::MatchRequest match;
+  *match.mutable_source() = TestMesh();
+  *match.mutable_target() = TestMesh();
+  *match.mutable_model() = ref;
+  pb::MatchResponse matched;
+  ASSERT_TRUE(stub_->Match(Context().get(), match, &matched).ok());
+  EXPECT_EQ(matched.method(), "learned");
+
+  pb::Operation op;
+  pb::TrainRequest gt = LinearTrainRequest("x");
+  gt.mutable_matcher()->set_epochs(2);  // no matcher is trained with ground-truth maps
+  s = stub_->Train(Context().get(), gt, &op);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("matcher options"), std::string::npos) << s.error_message();
 }
 
 }  // namespace

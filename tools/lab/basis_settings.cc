@@ -30,9 +30,12 @@ void AddBasisFlags(CLI::App* cmd, BasisFlags& flags) {
   AddAxiomaticMatchFlags(cmd, flags.build.match);
 }
 
-absl::Status LoadMatcherFlag(BasisFlags& flags) {
+absl::Status LoadMatcherFlag(BasisFlags& flags, bool trains_without) {
   const bool learned = flags.maps == "learned";
-  if (learned && flags.matcher_dir.empty()) return absl::InvalidArgumentError("--maps learned needs --matcher DIR");
+  if (learned && flags.matcher_dir.empty()) {
+    if (trains_without) return absl::OkStatus();
+    return absl::InvalidArgumentError("--maps learned needs --matcher DIR");
+  }
   if (!learned && !flags.matcher_dir.empty()) return absl::InvalidArgumentError("--matcher applies to --maps learned");
   if (!learned) return absl::OkStatus();
   absl::StatusOr<std::shared_ptr<const StoredModel>> stored = LoadModelDirectory(flags.matcher_dir);

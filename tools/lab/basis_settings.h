@@ -23,7 +23,8 @@ void AddBasisFlags(CLI::App* cmd, BasisFlags& flags);
 absl::Status ApplyBasisFlags(BasisFlags& flags);
 // Loads --matcher into flags.build.matcher when it is given; InvalidArgument for --maps learned without it or
 // --matcher without --maps learned; the directory's and the matcher's errors otherwise.
-absl::Status LoadMatcherFlag(BasisFlags& flags);
+// `trains_without`: --maps learned without --matcher is fine (meshae-lab train then trains the matcher first).
+absl::Status LoadMatcherFlag(BasisFlags& flags, bool trains_without = false);
 
 // Prints "[stage step/total] item" to stderr about twenty times per stage (and every step of short stages).
 BasisBuildProgressCallback StderrProgress();

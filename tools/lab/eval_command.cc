@@ -1,4 +1,4 @@
-// meshae-lab eval --model MODEL_DIR --dataset DIR --split NAME [--shapes test|train] [--maps gt|axiomatic]
+// meshae-lab eval --model MODEL_DIR --dataset DIR --split NAME [--shapes test|train] [--maps model|gt|axiomatic|learned]
 // [--dump DIR] [--json]: the paper's reconstruction metric (docs/design.md section 2) of a trained model (any kind) on a
 // split's test shapes, side by side with the linear codec built on the model's own basis (the same k1, k2 and
 // templates). `--shapes train` scores the split's training shapes instead, in the same metric: the difference
@@ -9,7 +9,13 @@
 // and put back into the shape's frame. The truth is the shape's own vertices at the template's correspondence,
 // X_s[T_ts]. Both are mapped into [-1,1] with the category's box over the dataset (uniform scale); reported:
 // the squared error summed over the template's vertices (`mse_sum_per_shape`, Table 1's figure) and per vertex
-// (`mse_per_vertex`), per shape, per category, and averaged. --dump writes, per shape, the input, the
+// (`mse_per_vertex`), per shape, per category, and averaged. The same error is also reported in the
+// area-normalised frame (`area_normalized`): reconstruction and truth both in the input's area-normalised frame
+// (centred, unit area), mapped into [-1,1] with the category's box over the area-normalised shapes of the
+// dataset: the other reading of the paper's "[-1,1]-normalised" (docs/results.md gives both).
+//
+// The test shape's map to its template (the encoder's input) follows --maps: by default the model's own (gt, or
+// for a model trained on learned maps the matcher it carries, or axiomatic); the truth is always the dataset's. --dump writes, per shape, the input, the
 // reconstruction and the truth (both on the template's connectivity) for `meshae-lab render`.
 #include <filesystem>
 #include <iostream>
@@ -25,10 +31,12 @@
 #include "core/common/timer.h"
 #include "core/data/dataset.h"
 #include "core/mesh/mesh_io.h"
+#include "core/mesh/normalization.h"
 #include "core/model/autoencoder_examples.h"
 #include "core/model/linear_codec_model.h"
 #include "core/nn/torch_runtime.h"
 #include "core/service/codec_loader.h"
+#include "core/service/matcher_kind.h"
 #include "core/store/model_store.h"
 #include "tools/lab/commands.h"
 #include "tools/lab/lab_output.h"
@@ -39,7 +47,7 @@ namespace meshae::lab {
 namespace {
 
 struct EvalOptions {
-  std::string model_dir, dataset_path, split, maps, dump_dir;
+  std::string model_dir, dataset_path, split, maps = "model", dump_dir, operator_cache_dir;
   int torch_threads = 1;  // measured: 2 threads oversubscribe 2 cores (docs/benchmarks.md)
   std::string matmul_precision = "model";  // model (its training precision, as the server serves it) | float32 | bfloat16
   std::string shapes = "test";  // which of the split's shapes: test | train
@@ -51,17 +59,51 @@ struct EvalOptions {
 struct Mean {
   int shapes = 0;
   double sum = 0, per_vertex = 0;
-  void Add(const ReconstructionError& e) {
+  double area_sum = 0, area_per_vertex = 0;  // the area-normalised frame
+  void Add(const ReconstructionError& e, const ReconstructionError& area) {
     ++shapes;
     sum += e.sum;
     per_vertex += e.per_vertex;
+    area_sum += area.sum;
+    area_per_vertex += area.per_vertex;
   }
+  double Average(double total) const { return shapes ? total / shapes : 0.0; }
   nlohmann::json Json() const {
     return {{"shapes", shapes},
-            {"mse_sum_per_shape", shapes ? sum / shapes : 0.0},
-            {"mse_per_vertex", shapes ? per_vertex / shapes : 0.0}};
+            {"mse_sum_per_shape", Average(sum)},
+            {"mse_per_vertex", Average(per_vertex)},
+            {"area_normalized", {{"mse_sum_per_shape", Average(area_sum)}, {"mse_per_vertex", Average(area_per_vertex)}}}};
   }
 };
+
+// Per category, the box over its shapes in the dataset after each is area-normalised (centred, unit area).
+absl::StatusOr<std::map<std::string, BoundingBox>> AreaNormalizedBoxes(const Dataset& dataset,
+                                                                       const SavedBasis& basis) {
+  std::map<std::string, BoundingBox> boxes;
+  for (const BasisTemplate& t : basis.templates) {
+    MESHAE_ASSIGN_OR_RETURN(const DatasetCategory* category, dataset.Category(t.category));
+    BoundingBox& box = boxes[t.category];
+    for (const int s : category->shapes) {
+      absl::StatusOr<TriMesh> mesh = LoadShapeMesh(dataset, s);
+      if (!mesh.ok()) return Annotate(mesh.status(), dataset.shapes[s].name);
+      MESHAE_RETURN_IF_ERROR(Annotate(NormalizeArea(*mesh).status(), dataset.shapes[s].name));
+      box.Extend(mesh->V);
+    }
+  }
+  return boxes;
+}
+
+// --maps: "model" is the map source the model was trained on; learned maps need the matcher it carries.
+absl::Status ResolveEvalMaps(const std::string& maps, const StoredModel& stored, BasisBuildOptions& build) {
+  MESHAE_ASSIGN_OR_RETURN(build.maps, ParsePointMapSource(maps == "model" ? stored.basis->config.maps : maps));
+  if (build.maps != PointMapSource::kLearned) return absl::OkStatus();
+  MESHAE_ASSIGN_OR_RETURN(build.matcher, LoadEmbeddedMatcher(stored));
+  if (build.matcher == nullptr) {
+    return absl::FailedPreconditionError(
+        "--maps learned: the model carries no matcher (it was not trained on learned maps)");
+  }
+  return absl::OkStatus();
+}
 
 absl::Status WriteDump(const std::string& dir, const std::string& name, const TriMesh& input,
                        const TriMesh& template_mesh, const VertexMatrix& reconstruction, const VertexMatrix& truth) {
@@ -100,16 +142,18 @@ int RunEval(const EvalOptions& o) {
   build.k2 = basis.config.k2;
   build.match = o.match;
   build.template_k_eig = std::max(build.template_k_eig, (*codec)->encoder_k_eig());
-  absl::StatusOr<PointMapSource> maps = ParsePointMapSource(o.maps.empty() ? "gt" : o.maps);
-  if (!maps.ok()) return Fail(maps.status());
-  build.maps = *maps;
+  if (absl::Status s = ResolveEvalMaps(o.maps, **stored, build); !s.ok()) return Fail(s, o.model_dir);
   if (!o.dump_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(o.dump_dir, ec);
     if (ec) return Fail(absl::InternalError(ec.message()), o.dump_dir);
   }
 
-  OperatorCache cache;
+  absl::StatusOr<std::map<std::string, BoundingBox>> area_boxes = AreaNormalizedBoxes(*dataset, basis);
+  if (!area_boxes.ok()) return Fail(area_boxes.status(), o.dataset_path);
+  OperatorCacheOptions cache_options;
+  cache_options.disk_directory = o.operator_cache_dir;  // empty: memory only
+  OperatorCache cache(cache_options);
   PrepareShapeOptions scoring;
   scoring.ground_truth_target = true;  // the metric's truth, also with --maps axiomatic
   std::map<std::string, Mean> model_by_category, linear_by_category;
@@ -124,30 +168,39 @@ int RunEval(const EvalOptions& o) {
     if (!prepared.ok()) return Fail(prepared.status(), o.dataset_path);
     const AutoencoderExample& e = prepared->example;
     const BasisTemplate& tmpl = basis.templates[e.template_index];
-    auto score = [&](const LatentCodec& c, double* enc_s, double* dec_s,
-                     VertexMatrix* out) -> absl::StatusOr<ReconstructionError> {
+    const VertexMatrix area_target = prepared->normalization.Apply(prepared->file_target);
+    const BoundingBox& area_box = area_boxes->at(e.category);
+    struct Scored {
+      ReconstructionError file, area;
+    };
+    auto score = [&](const LatentCodec& c, double* enc_s, double* dec_s, VertexMatrix* out) -> absl::StatusOr<Scored> {
       Stopwatch w;
       MESHAE_ASSIGN_OR_RETURN(const Eigen::MatrixXd z, c.Encode(*e.ops, e.Ytilde, e.xyz));
       if (enc_s) *enc_s += w.Lap();
       MESHAE_ASSIGN_OR_RETURN(const VertexMatrix decoded, c.Decode(e.template_index, z));
       if (dec_s) *dec_s += w.Lap();
       *out = prepared->normalization.Undo(decoded);
-      return BoxNormalizedSquaredError(*out, prepared->file_target, tmpl.metric_box);
+      Scored scored;
+      MESHAE_ASSIGN_OR_RETURN(scored.file, BoxNormalizedSquaredError(*out, prepared->file_target, tmpl.metric_box));
+      MESHAE_ASSIGN_OR_RETURN(scored.area, BoxNormalizedSquaredError(decoded, area_target, area_box));
+      return scored;
     };
     VertexMatrix model_rec, linear_rec;
-    absl::StatusOr<ReconstructionError> model_error = score(**codec, &encode_seconds, &decode_seconds, &model_rec);
+    absl::StatusOr<Scored> model_error = score(**codec, &encode_seconds, &decode_seconds, &model_rec);
     if (!model_error.ok()) return Fail(model_error.status(), e.name);
-    absl::StatusOr<ReconstructionError> linear_error = score(*linear, nullptr, nullptr, &linear_rec);
+    absl::StatusOr<Scored> linear_error = score(*linear, nullptr, nullptr, &linear_rec);
     if (!linear_error.ok()) return Fail(linear_error.status(), e.name);
-    model_all.Add(*model_error);
-    linear_all.Add(*linear_error);
-    model_by_category[e.category].Add(*model_error);
-    linear_by_category[e.category].Add(*linear_error);
+    model_all.Add(model_error->file, model_error->area);
+    linear_all.Add(linear_error->file, linear_error->area);
+    model_by_category[e.category].Add(model_error->file, model_error->area);
+    linear_by_category[e.category].Add(linear_error->file, linear_error->area);
     shapes.push_back({{"name", e.name},
                       {"category", e.category},
-                      {"mse_sum", model_error->sum},
-                      {"mse_per_vertex", model_error->per_vertex},
-                      {"linear_mse_sum", linear_error->sum}});
+                      {"mse_sum", model_error->file.sum},
+                      {"mse_per_vertex", model_error->file.per_vertex},
+                      {"area_mse_sum", model_error->area.sum},
+                      {"linear_mse_sum", linear_error->file.sum},
+                      {"linear_area_mse_sum", linear_error->area.sum}});
     if (!o.dump_dir.empty()) {
       if (absl::Status s = WriteDump(o.dump_dir, e.name, prepared->file_mesh, tmpl.mesh, model_rec,
                                      prepared->file_target);
@@ -156,8 +209,9 @@ int RunEval(const EvalOptions& o) {
       }
     }
     ++done;
-    std::fprintf(stderr, "[eval %d/%zu] %s %.4f (linear %.4f)\n", done, scored.size(), e.name.c_str(),
-                 model_error->sum, linear_error->sum);
+    std::fprintf(stderr, "[eval %d/%zu] %s %.4f, area-normalised %.4f (linear %.4f, %.4f)\n", done, scored.size(),
+                 e.name.c_str(), model_error->file.sum, model_error->area.sum, linear_error->file.sum,
+                 linear_error->area.sum);
   }
   if (done == 0) return Fail(absl::InvalidArgumentError(absl::StrCat("the split has no ", o.shapes, " shapes")), split_name);
 
@@ -176,6 +230,10 @@ int RunEval(const EvalOptions& o) {
                         {"metric", "squared error on [-1,1] category-box-normalised meshes (uniform scale)"},
                         {"mse_sum_per_shape", model_all.Json()["mse_sum_per_shape"]},
                         {"mse_per_vertex", model_all.Json()["mse_per_vertex"]},
+                        {"area_normalized", model_all.Json()["area_normalized"]},
+                        {"area_metric",
+                         "the same on area-normalised meshes (centred, unit area), the box over the category's "
+                         "area-normalised shapes"},
                         {"shapes", done},
                         {"linear", linear_all.Json()},
                         {"by_category", by_category},
@@ -187,12 +245,17 @@ int RunEval(const EvalOptions& o) {
   if (o.json) {
     std::cout << out.dump(2) << "\n";
   } else {
-    std::printf("%s (%s) on %s/%s, %d %s shapes: mse_sum_per_shape %.4f, per vertex %.3g; linear codec %.4f\n",
+    std::printf("%s (%s) on %s/%s, %d %s shapes, maps %s: mse_sum_per_shape %.4f, per vertex %.3g; linear codec "
+                "%.4f; area-normalised frame %.4f (linear %.4f)\n",
                 o.model_dir.c_str(), (*stored)->manifest.kind.c_str(), o.dataset_path.c_str(), split_name.c_str(),
-                done, o.shapes.c_str(), model_all.sum / done, model_all.per_vertex / done, linear_all.sum / done);
+                done, o.shapes.c_str(), PointMapSourceName(build.maps), model_all.sum / done,
+                model_all.per_vertex / done, linear_all.sum / done, model_all.area_sum / done,
+                linear_all.area_sum / done);
     for (const auto& [category, mean] : model_by_category) {
-      std::printf("  %-12s %.4f (linear %.4f)\n", category.c_str(), mean.sum / mean.shapes,
-                  linear_by_category[category].sum / mean.shapes);
+      const Mean& lin = linear_by_category[category];
+      std::printf("  %-12s %.4f (linear %.4f); area-normalised %.4f (linear %.4f)\n", category.c_str(),
+                  mean.sum / mean.shapes, lin.sum / mean.shapes, mean.area_sum / mean.shapes,
+                  lin.area_sum / mean.shapes);
     }
   }
   return kExitOk;
@@ -208,8 +271,12 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--split", o->split, "split whose test shapes are scored (default: the model's training split)");
   cmd->add_option("--shapes", o->shapes, "score the split's test shapes (default) or its training shapes")
       ->check(CLI::IsMember({"test", "train"}));
-  cmd->add_option("--maps", o->maps, "test shapes' maps to the template: gt (default) or axiomatic")
-      ->check(CLI::IsMember({"gt", "axiomatic"}));
+  cmd->add_option("--maps", o->maps,
+                  "test shapes' maps to the template: model (default: the maps the model was trained on, learned ones "
+                  "through the matcher it carries), gt, axiomatic or learned")
+      ->check(CLI::IsMember({"model", "gt", "axiomatic", "learned"}));
+  cmd->add_option("--operator-cache", o->operator_cache_dir,
+                  "operator cache directory (the disk tier: each test shape is eigensolved once, ever)");
   cmd->add_option("--dump", o->dump_dir, "write input, reconstruction and truth meshes per shape here");
   cmd->add_option("--limit", o->limit, "score only the first N shapes")->check(CLI::Range(0, 1000000));
   cmd->add_option("--matmul-precision", o->matmul_precision,

@@ -1,8 +1,13 @@
-// meshae-lab train --dataset DIR --split NAME --maps gt --model autoencoder|linear|global-pooling [--epochs N]
+// meshae-lab train --dataset DIR --split NAME --maps gt|axiomatic|learned --model autoencoder|linear|global-pooling|matcher
+// [--epochs N]
 // --out MODEL_DIR [--resume] [--checkpoint-every N] [...]: trains a model offline exactly as the server's Train
 // does (the same ResolveTraining and TrainModel, core/service/training_request.h and model_trainer.h) and writes
 // it as a model directory with a store version's layout (manifest.json, basis/, weights.bin); copy it to
 // <store>/<name>/<version>/ to serve it.
+//
+// --maps learned without --matcher DIR is the unsupervised pipeline: a matcher is trained first on the same shapes
+// (--matcher-* flags), the basis is built on its maps, the model trained on them (with the distance loss,
+// lambda 10 by default) and written with its matcher inside, so that it encodes new meshes through it.
 //
 // Training state lives next to the output: MODEL_DIR.checkpoints/ (a checkpoint every N epochs; --resume
 // continues from it) and MODEL_DIR.operators/ (the operator cache's disk tier: every training mesh is
@@ -45,12 +50,16 @@ struct TrainOptions {
   AutoencoderTrainingOptions training;
   double distance_weight = -1;        // -1: 0 with ground-truth maps, 10 otherwise (docs/design.md section 7)
   std::string augment_rotation;       // "", x, y or z
+  std::string distance_form = "squared", loss_reduction = "mean";
   BasisFlags basis;  // --maps empty: gt when the dataset has ground truth, else axiomatic
   // --model matcher: the matcher's network and training (--epochs, --lr, --lr-step, --lr-gamma, --seed,
   // --width, --blocks and the checkpoint flags apply to it too when given).
   MatcherConfig matcher;
   MatcherTrainingOptions matcher_training;
   std::string matcher_input = "wks";
+  // --maps learned without --matcher (the matcher trained first): its epochs, decay step and augmentation.
+  int matcher_epochs = 0, matcher_lr_step = 0;
+  std::string matcher_augment_rotation;
   bool epochs_given = false, lr_given = false, lr_step_given = false, lr_gamma_given = false;
   bool width_given = false, blocks_given = false;
 };
@@ -70,7 +79,7 @@ absl::StatusOr<TrainingRequest> MakeRequest(const TrainOptions& o) {
   r.split = o.basis.split;
   r.detail = o.detail;
   BasisFlags basis = o.basis;
-  MESHAE_RETURN_IF_ERROR(LoadMatcherFlag(basis));
+  MESHAE_RETURN_IF_ERROR(LoadMatcherFlag(basis, /*trains_without=*/true));
   r.build = basis.build;
   if (o.k1_given) r.k1 = o.basis.build.k1;
   if (o.k2_given) r.k2 = o.basis.build.k2;
@@ -83,26 +92,38 @@ absl::StatusOr<TrainingRequest> MakeRequest(const TrainOptions& o) {
   r.training = o.training;
   r.training.checkpoint_dir = o.checkpoint_dir.empty() ? o.out_dir + ".checkpoints" : o.checkpoint_dir;
   MESHAE_ASSIGN_OR_RETURN(r.training.augment_rotation_axis, ParseRotationAxis(o.augment_rotation));
+  MESHAE_ASSIGN_OR_RETURN(r.training.distance_loss_form, nn::ParseDistanceLossForm(o.distance_form));
+  MESHAE_ASSIGN_OR_RETURN(r.training.loss_reduction, nn::ParseLossReduction(o.loss_reduction));
   if (o.distance_weight >= 0) r.distance_loss_weight = o.distance_weight;
   r.basis_options_given = o.k1_given || o.k2_given || !o.basis.maps.empty();
-  if (r.kind == ModelKind::kMatcher) {
+  const bool matcher_kind = r.kind == ModelKind::kMatcher;
+  if (matcher_kind || TrainsItsMatcher(r)) {
+    // The matcher's settings: --matcher-* always; for the matcher kind the training flags are its own.
     r.matcher = o.matcher;
     r.matcher_training = o.matcher_training;
     r.matcher.seed = o.training.seed;
     r.matcher_training.seed = o.training.seed;
-    if (o.width_given) r.matcher.width = o.network.width;
-    if (o.blocks_given) r.matcher.blocks = o.network.blocks;
-    if (o.epochs_given) r.matcher_training.epochs = o.training.epochs;
-    if (o.lr_given) r.matcher_training.learning_rate = o.training.learning_rate;
-    if (o.lr_step_given) r.matcher_training.lr_step_epochs = o.training.lr_step_epochs;
-    if (o.lr_gamma_given) r.matcher_training.lr_gamma = o.training.lr_gamma;
-    r.matcher_training.checkpoint_dir = r.training.checkpoint_dir;
-    r.matcher_training.resume = o.training.resume;
-    r.matcher_training.checkpoint_every = 1;
     r.matcher_training.matmul_precision = o.training.matmul_precision;
-    MESHAE_ASSIGN_OR_RETURN(r.matcher_training.augment_rotation_axis, ParseRotationAxis(o.augment_rotation));
     if (o.matcher_input == "xyz") r.matcher.input = MatcherInput::kXyz;
-    r.training = {};  // the autoencoder's options do not apply
+    if (matcher_kind) {
+      if (o.width_given) r.matcher.width = o.network.width;
+      if (o.blocks_given) r.matcher.blocks = o.network.blocks;
+      if (o.epochs_given) r.matcher_training.epochs = o.training.epochs;
+      if (o.lr_given) r.matcher_training.learning_rate = o.training.learning_rate;
+      if (o.lr_step_given) r.matcher_training.lr_step_epochs = o.training.lr_step_epochs;
+      if (o.lr_gamma_given) r.matcher_training.lr_gamma = o.training.lr_gamma;
+      r.matcher_training.checkpoint_dir = r.training.checkpoint_dir;
+      r.matcher_training.resume = o.training.resume;
+      r.matcher_training.checkpoint_every = 1;
+      MESHAE_ASSIGN_OR_RETURN(r.matcher_training.augment_rotation_axis, ParseRotationAxis(o.augment_rotation));
+      r.training = {};  // the autoencoder's options do not apply
+    } else {
+      // Trained first, checkpointed in <checkpoints>/matcher (core/service/model_trainer.h).
+      if (o.matcher_epochs > 0) r.matcher_training.epochs = o.matcher_epochs;
+      if (o.matcher_lr_step > 0) r.matcher_training.lr_step_epochs = o.matcher_lr_step;
+      MESHAE_ASSIGN_OR_RETURN(r.matcher_training.augment_rotation_axis,
+                              ParseRotationAxis(o.matcher_augment_rotation));
+    }
   }
   return r;
 }
@@ -189,6 +210,13 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--lr-gamma", o->training.lr_gamma, "learning-rate decay factor (default 0.7)");
   cmd->add_option("--distance-weight", o->distance_weight,
                   "lambda of the pairwise-distance loss (default 0 with gt maps, 10 otherwise)");
+  cmd->add_option("--distance-form", o->distance_form,
+                  "distances of the distance loss: squared (default, the paper's D_ij = |x_i - x_j|^2) or euclidean")
+      ->check(CLI::IsMember({"squared", "euclidean"}));
+  cmd->add_option("--loss-reduction", o->loss_reduction,
+                  "reduce the loss terms by mean (default: per vertex and per pair) or sum (the paper's Frobenius "
+                  "norms; lambda weighs the distances #V times more)")
+      ->check(CLI::IsMember({"mean", "sum"}));
   cmd->add_option("--augment-rotation", o->augment_rotation,
                   "turn every training input and its target by a random angle about this axis (x, y or z; "
                   "default off, as in the paper)")
@@ -227,6 +255,15 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
                   "matcher: per-vertex input, wks (default; intrinsic) or xyz (the authors' code; add "
                   "--augment-rotation)")
       ->check(CLI::IsMember({"wks", "xyz"}));
+  cmd->add_option("--matcher-epochs", o->matcher_epochs,
+                  "--maps learned without --matcher: epochs of the matcher trained first (default 60)")
+      ->check(CLI::Range(1, kMaxTrainingEpochs));
+  cmd->add_option("--matcher-lr-step", o->matcher_lr_step,
+                  "--maps learned without --matcher: the matcher's epochs between learning-rate decays (default 20)")
+      ->check(CLI::Range(1, kMaxTrainingEpochs));
+  cmd->add_option("--matcher-augment-rotation", o->matcher_augment_rotation,
+                  "--maps learned without --matcher, --matcher-input xyz: turn the matcher's inputs about this axis")
+      ->check(CLI::IsMember({"x", "y", "z"}));
   cmd->add_option("--matcher-k", o->matcher.k, "matcher: eigenfunctions of its functional maps (default 50)")
       ->check(CLI::Range(1, 512));
   cmd->add_option("--matcher-mu", o->matcher.mu, "matcher: weight of the resolvent term of its solve (default 100)")

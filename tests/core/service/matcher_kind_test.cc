@@ -261,8 +261,10 @@ TEST_F(MatcherKindTest, AModelTrainedOnLearnedMapsCarriesItsMatcherAndEncodesWit
   r.k1 = 16;
   r.k2 = 12;
   r.maps = PointMapSource::kLearned;
-  EXPECT_EQ(ResolveTraining(r, *dataset_).status().code(), absl::StatusCode::kInvalidArgument);  // no matcher
+  // No matcher given: the pipeline would train one first (tests/core/service/unsupervised_pipeline_test.cc).
+  EXPECT_TRUE(ResolveTraining(r, *dataset_).value().train_matcher);
   r.build.matcher = trained_->matcher;
+  EXPECT_FALSE(ResolveTraining(r, *dataset_).value().train_matcher);
   const TrainedModel linear = TrainModel(*dataset_, ResolveTraining(r, *dataset_).value(), *cache_).value();
   const nlohmann::json config = nlohmann::json::parse(linear.manifest.config_json);
   EXPECT_EQ(config.at("maps"), "learned");
