@@ -98,22 +98,22 @@ void RegisterTrainCommand(CLI::App& app, const GlobalOptions& global, int& exit_
                                  "its own settings and data are used");
   resume->excludes(local);
   resume->excludes(remote);
-  cmd->add_option("--maps", r.maps, "ground-truth, axiomatic or learned maps (learned: --matcher-model)")
+  cmd->add_option("--maps", r.maps, "gt, axiomatic or learned maps (learned: with --matcher-model, or a matcher trained first with --matcher-*)")
       ->check(CLI::IsMember({"gt", "axiomatic", "learned"}));
-  cmd->add_option("--matcher-model", r.matcher_model, "with --maps learned: the server's matcher model to use");
+  cmd->add_option("--matcher-model", r.matcher_model, "with --maps learned: the server's matcher model to reuse (empty: train one first)");
   client::MatcherOptionsData& m = r.matcher;
-  cmd->add_option("--matcher-epochs", m.epochs, "kind matcher: epochs (0: server default 60)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--matcher-width", m.width, "kind matcher: DiffusionNet width (0: 128)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--matcher-blocks", m.blocks, "kind matcher: DiffusionNet blocks (0: 4)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--matcher-features", m.features, "kind matcher: output features (0: 128)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--matcher-k", m.k, "kind matcher: functional map size (0: 50)")->check(CLI::NonNegativeNumber);
-  cmd->add_option("--shapes-per-step", m.shapes_per_step, "kind matcher: shapes per step (0: 4)")
+  cmd->add_option("--matcher-epochs", m.epochs, "the matcher (kind matcher, or --maps learned without --matcher-model): epochs (0: 60)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--matcher-width", m.width, "matcher: DiffusionNet width (0: 128)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--matcher-blocks", m.blocks, "matcher: DiffusionNet blocks (0: 4)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--matcher-features", m.features, "matcher: output features (0: 128)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--matcher-k", m.k, "matcher: functional map size (0: 50)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--shapes-per-step", m.shapes_per_step, "matcher: shapes per step (0: 4)")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--matcher-lr", m.learning_rate, "kind matcher: Adam learning rate (0: 1e-3)")
+  cmd->add_option("--matcher-lr", m.learning_rate, "matcher: Adam learning rate (0: 1e-3)")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--coupling-weight", m.coupling_weight, "kind matcher: coupling term weight (0: off)")
+  cmd->add_option("--coupling-weight", m.coupling_weight, "matcher: coupling term weight (0: off)")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_option("--matcher-seed", m.seed, "kind matcher: seed of weights, groups and dropout");
+  cmd->add_option("--matcher-seed", m.seed, "matcher: seed of weights, groups and dropout");
   cmd->add_option("--k1", r.k1, "spectral basis size (0: the dataset's default, 48; GALLOP 33)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--k2", r.k2, "latent basis size (0: the dataset's default, 45; GALLOP 26)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--split", r.split, "split name (server dataset: its train shapes; upload: its test shapes held out)");
