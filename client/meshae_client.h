@@ -240,14 +240,16 @@ struct TrainRequestData {
   std::string server_dataset;
   std::string local_dataset_dir;
   std::string kind;    // "" = server default ("linear") | "linear" | "autoencoder"
-  std::string maps;    // "" | "gt" | "axiomatic" | "learned" (with matcher_model)
-  std::string matcher_model;  // maps "learned": the server's matcher model whose maps build the basis
+  std::string maps;    // "" | "gt" | "axiomatic" | "learned"
+  // maps "learned": the server's matcher model whose maps build the basis; empty: the job trains one first (with
+  // `matcher`)
+  std::string matcher_model;
   int k1 = 0;          // 0: server default
   int k2 = 0;
   std::string split;   // server datasets: split name; uploads: which split's test list to hold out ("" = default)
   std::string detail;  // "" | "none" | "template"
   AutoencoderOptionsData autoencoder;  // sent only when some field is set (kind "autoencoder")
-  MatcherOptionsData matcher;          // sent only when some field is set (kind "matcher")
+  MatcherOptionsData matcher;  // sent only when some field is set (kind "matcher", or maps "learned" without a model)
   std::chrono::milliseconds deadline{300000};  // the Train call itself (the upload can be large)
   // Set: continue this INTERRUPTED operation from its last checkpoint (its own request is resumed; no dataset
   // and no other setting may be given, `name` may be empty).

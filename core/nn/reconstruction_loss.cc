@@ -95,7 +95,8 @@ torch::Tensor ReconstructionLoss(const torch::Tensor& predicted, const torch::Te
   const int64_t n = target.size(0);
   const int max_vertices = std::max(2, options.max_vertices);
   torch::Tensor p = predicted, t = target;
-  if (n > max_vertices) {
+  // The squared form is exact over every pair at any size; only the Euclidean one needs a subset.
+  if (options.form == DistanceLossForm::kEuclidean && n > max_vertices) {
     std::vector<int64_t> all(n);
     std::iota(all.begin(), all.end(), 0);
     if (generator != nullptr) std::shuffle(all.begin(), all.end(), *generator);
@@ -106,7 +107,8 @@ torch::Tensor ReconstructionLoss(const torch::Tensor& predicted, const torch::Te
   }
   const torch::Tensor l2 =
       options.form == DistanceLossForm::kSquared ? SquaredDistanceLoss(p, t) : DistanceLoss(p, t);
-  const double pairs = static_cast<double>(p.size(0)) * static_cast<double>(p.size(0));
+  // Sum: the mean over the (sampled) pairs times all n^2 pairs, an unbiased estimate of the full sum.
+  const double pairs = static_cast<double>(n) * static_cast<double>(n);
   return loss + (sum ? options.distance_weight * pairs : options.distance_weight) * l2;
 }
 

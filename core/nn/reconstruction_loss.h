@@ -2,8 +2,9 @@
 //   L1 = sum (or mean) over template vertices v of ||Xhat_v - X_v||^2                         (point-to-point)
 //   L2 = sum (or mean) over pairs (a, b) of a vertex subset S of (D(X_a, X_b) - D(Xhat_a, Xhat_b))^2 (distances)
 // X the target on the template's ordering, Xhat the reconstruction, D the squared (the paper's) or plain
-// Euclidean distance, S every vertex or, above `max_vertices`, a random subset of that many, the SAME S for both
-// distance matrices. The options: core/nn/reconstruction_loss_options.h.
+// Euclidean distance, S every vertex (the squared form, at any size) or, for the Euclidean form above
+// `max_vertices`, a random subset of that many, the SAME S for both distance matrices. The options:
+// core/nn/reconstruction_loss_options.h.
 #pragma once
 
 #include <random>
@@ -20,8 +21,10 @@ namespace meshae::nn {
 //   D^P_ab - D^T_ab = u_a + u_b - 2 G_ab, and G 1 = 0 (centred), so
 //   sum_ab (D^P_ab - D^T_ab)^2 = 2 m sum_a u_a^2 + 2 (sum_a u_a)^2 + 4 ||G||_F^2,
 //   ||G||_F^2 = tr(E^T E P^T P) + 2 tr(E^T T E^T P) + tr(T^T T E^T E)   (3 x 3 moments).
-// Every term is a sum of squares of small quantities (E and u vanish at a perfect fit), so nothing cancels; it is
-// evaluated in double and differentiated by autograd.
+// Near a fit E and u are small and so is every term. A rigid motion of the target is also a zero of L2 while E is
+// then as large as the shape: the traces are large and cancel to ~0 there (one of them has a sign), which is why the
+// whole loss is evaluated in double (tests/core/nn/reconstruction_loss_test.cc checks both cases against the
+// pairwise definition). Autograd differentiates it.
 torch::Tensor SquaredDistanceLoss(const torch::Tensor& predicted, const torch::Tensor& target);
 
 // L2 with Euclidean distances, mean over every pair of rows of `predicted` and `target` (both m by 3),

@@ -32,8 +32,10 @@ struct ReconstructionLossOptions {
   double distance_weight = 0;  // lambda; 0: L1 alone
   DistanceLossForm form = DistanceLossForm::kSquared;
   LossReduction reduction = LossReduction::kMean;
-  // L2 over a random subset of this many template vertices when the template has more (the paper resamples to
-  // 20,000 "only during the loss computation"), the same subset for both distance matrices.
+  // Euclidean form: L2 over a random subset of this many template vertices when the template has more (the paper
+  // resamples to 20,000 "only during the loss computation", for the matrices' memory), the same subset for both
+  // distance matrices; with the sum reduction the subset's mean is scaled to all #V^2 pairs. The squared form needs
+  // no subset and ignores this.
   int max_vertices = 20000;
 };
 

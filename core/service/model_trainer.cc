@@ -38,14 +38,13 @@ absl::StatusOr<TrainedModel> TrainMatcherStage(const Dataset& dataset, const Dat
   matcher_spec.kind = ModelKind::kMatcher;
   matcher_spec.train_matcher = false;
   MatcherTrainingOptions& training = matcher_spec.matcher_training;
-  if (!spec.training.checkpoint_dir.empty()) {
-    training.checkpoint_dir = spec.training.checkpoint_dir + "/matcher";
-    training.checkpoint_every = 1;
-    training.resume = spec.training.resume;
-  }
+  // The model's checkpoints decide the matcher's: beside them, or none.
+  training.checkpoint_dir = spec.training.checkpoint_dir.empty() ? "" : spec.training.checkpoint_dir + "/matcher";
+  training.checkpoint_every = 1;
+  training.resume = spec.training.resume && !training.checkpoint_dir.empty();
   ModelTrainingCallback renamed;
   if (progress) {
-    renamed = [&progress](const ModelTrainingProgress& p) {
+    renamed = [progress](const ModelTrainingProgress& p) {
       ModelTrainingProgress q = p;
       q.stage = "matcher-" + p.stage;
       return progress(q);
@@ -80,6 +79,9 @@ absl::StatusOr<TrainedModel> TrainModel(const Dataset& dataset, const ModelTrain
   if (spec.train_matcher) {
     if (!kind.needs_basis || spec.build.maps != PointMapSource::kLearned) {
       return absl::InvalidArgumentError("train_matcher applies to a kind with a basis on maps 'learned'");
+    }
+    if (spec.build.matcher != nullptr) {
+      return absl::InvalidArgumentError("train_matcher with a matcher given: use the matcher or train one, not both");
     }
     MESHAE_ASSIGN_OR_RETURN(matcher_stage, TrainMatcherStage(dataset, *split, spec, cache, progress));
     resolved.build.matcher = matcher_stage->matcher;

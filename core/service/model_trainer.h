@@ -40,7 +40,7 @@ struct ModelTrainingSpec {
   std::string detail = "none";     // kinds with a decoder detail (linear): "none" | "template"
   AutoencoderConfig autoencoder;   // learned kinds: the network (its pooling follows the kind)
   AutoencoderTrainingOptions training;
-  MatcherConfig matcher;           // the matcher kind: the network and its training
+  MatcherConfig matcher;           // the matcher kind, or train_matcher: the network and its training
   MatcherTrainingOptions matcher_training;
   // Maps "learned" with no matcher in `build`: train one first (with `matcher` and `matcher_training`; its
   // checkpoints go to <training.checkpoint_dir>/matcher and resume with the autoencoder's).

@@ -133,6 +133,8 @@ absl::StatusOr<ModelTrainingSpec> ResolveTraining(const TrainingRequest& request
     spec.matcher = request.matcher;
     spec.matcher_training = request.matcher_training;
   }
+  // The matcher a job trains first runs its products in the job's precision (its own request has no such field).
+  if (spec.train_matcher) spec.matcher_training.matmul_precision = request.training.matmul_precision;
   return spec;
 }
 

@@ -62,6 +62,37 @@ TEST(ReconstructionLossTest, SquaredDistanceLossOfAGoodFitIsAccurate) {
   const double reference = (SquaredDistances(t) - SquaredDistances(p)).pow(2).mean().item<double>();
   EXPECT_NEAR(SquaredDistanceLoss(p, t).item<double>(), reference, 1e-6 * reference);
   EXPECT_NEAR(SquaredDistanceLoss(target.clone(), target).item<double>(), 0.0, 1e-20);
+  // A rotated fit: E is as large as the shape and the moments cancel to the small loss of the noise.
+  const double angle = 0.9;
+  const torch::Tensor rotation = torch::tensor({{std::cos(angle), 0.0, std::sin(angle)},
+                                                {0.0, 1.0, 0.0},
+                                                {-std::sin(angle), 0.0, std::cos(angle)}}, torch::kFloat64);
+  const torch::Tensor turned = torch::mm(t, rotation) + 1e-4 * RandomPoints(1000, 18).to(torch::kFloat64);
+  const double turned_reference = (SquaredDistances(t) - SquaredDistances(turned)).pow(2).mean().item<double>();
+  EXPECT_NEAR(SquaredDistanceLoss(turned, t).item<double>(), turned_reference, 1e-4 * turned_reference);
+}
+
+TEST(ReconstructionLossTest, TheSquaredFormUsesEveryPairAtAnySizeAndSumsScaleToAllPairs) {
+  const torch::Tensor target = RandomPoints(600, 19);
+  const torch::Tensor predicted = 1.05 * target + 0.01 * RandomPoints(600, 20);
+  std::mt19937_64 generator(3);
+  // max_vertices below the size: the squared form ignores it (exact, so no subset is drawn).
+  const double capped =
+      ReconstructionLoss(predicted, target, 1, 50, &generator, DistanceLossForm::kSquared).item<double>();
+  const double full =
+      ReconstructionLoss(predicted, target, 1, 20000, nullptr, DistanceLossForm::kSquared).item<double>();
+  EXPECT_DOUBLE_EQ(capped, full);
+  // The Euclidean form's subset, summed: its mean scaled to all 600^2 pairs estimates the full sum.
+  const double l1_sum = ReconstructionLoss(predicted, target, 0, 20000, nullptr, DistanceLossForm::kEuclidean,
+                                           LossReduction::kSum).item<double>();
+  const double full_sum = ReconstructionLoss(predicted, target, 1, 20000, nullptr, DistanceLossForm::kEuclidean,
+                                             LossReduction::kSum).item<double>() - l1_sum;
+  double sampled = 0;
+  for (int i = 0; i < 20; ++i) {
+    sampled += ReconstructionLoss(predicted, target, 1, 100, &generator, DistanceLossForm::kEuclidean,
+                                  LossReduction::kSum).item<double>() - l1_sum;
+  }
+  EXPECT_NEAR(sampled / 20, full_sum, 0.2 * full_sum);
 }
 
 TEST(ReconstructionLossTest, SquaredFormGradientsMatchTheDefinitionInDouble) {

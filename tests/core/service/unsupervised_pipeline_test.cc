@@ -20,6 +20,8 @@
 #include "core/mesh/normalization.h"
 #include "core/model/autoencoder_examples.h"
 #include "core/model/autoencoder_model.h"
+#include "core/model/learned_matcher.h"
+#include "core/nn/torch_runtime.h"
 #include "core/service/codec_loader.h"
 #include "core/service/latent_service.h"
 #include "core/service/matcher_kind.h"
@@ -101,23 +103,18 @@ double Chamfer(const VertexMatrix& a, const VertexMatrix& b) {
   return 0.5 * (one_way(a, b) + one_way(b, a));
 }
 
+// The collection for every test; the full pipeline's run only for the test that inspects it (ctest runs each test
+// in its own process, so a suite-wide training would be paid once per test).
 class UnsupervisedPipelineTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
+    nn::ConfigureTorchThreads(1);  // the figures below were measured so
     scratch_ = new testing::ScratchDir("unsupervised_pipeline_test");
     WriteUnlabelledCollection(scratch_->Sub("data"));
     dataset_ = new Dataset(LoadDataset(scratch_->Sub("data")).value());
     cache_ = new OperatorCache();
-    const ModelTrainingSpec spec = ResolveTraining(UnsupervisedRequest(30, 40), *dataset_).value();
-    stages_ = new std::vector<std::string>();
-    trained_ = new TrainedModel(TrainModel(*dataset_, spec, *cache_, [](const ModelTrainingProgress& p) {
-                                  if (stages_->empty() || stages_->back() != p.stage) stages_->push_back(p.stage);
-                                  return absl::OkStatus();
-                                }).value());
   }
   static void TearDownTestSuite() {
-    delete trained_;
-    delete stages_;
     delete cache_;
     delete dataset_;
     delete scratch_;
@@ -126,14 +123,10 @@ class UnsupervisedPipelineTest : public ::testing::Test {
   static testing::ScratchDir* scratch_;
   static Dataset* dataset_;
   static OperatorCache* cache_;
-  static std::vector<std::string>* stages_;
-  static TrainedModel* trained_;
 };
 testing::ScratchDir* UnsupervisedPipelineTest::scratch_ = nullptr;
 Dataset* UnsupervisedPipelineTest::dataset_ = nullptr;
 OperatorCache* UnsupervisedPipelineTest::cache_ = nullptr;
-std::vector<std::string>* UnsupervisedPipelineTest::stages_ = nullptr;
-TrainedModel* UnsupervisedPipelineTest::trained_ = nullptr;
 
 TEST_F(UnsupervisedPipelineTest, TheCollectionHasNoLabelsAndTheRequestResolvesToThePipeline) {
   EXPECT_EQ(dataset_->ground_truth, GroundTruthKind::kNone);
@@ -167,43 +160,52 @@ TEST_F(UnsupervisedPipelineTest, TheCollectionHasNoLabelsAndTheRequestResolvesTo
   EXPECT_EQ(ResolveTraining(gt, *dataset_).status().code(), absl::StatusCode::kFailedPrecondition);
 }
 
-TEST_F(UnsupervisedPipelineTest, TheStagesRunInOrderAndTheModelCarriesItsMatcher) {
+TEST_F(UnsupervisedPipelineTest, TrainsInOrderAndThePublishedModelBeatsTheUntrainedNetworkOnHeldOutShapes) {
+  std::vector<std::string> stages;
+  const ModelTrainingSpec trained_spec = ResolveTraining(UnsupervisedRequest(30, 40), *dataset_).value();
+  const absl::StatusOr<TrainedModel> run = TrainModel(*dataset_, trained_spec, *cache_, [&](const ModelTrainingProgress& p) {
+    if (stages.empty() || stages.back() != p.stage) stages.push_back(p.stage);
+    return absl::OkStatus();
+  });
+  ASSERT_TRUE(run.ok()) << run.status();
+  const TrainedModel& trained = *run;
+
   // The matcher first, then the basis on its maps, the examples and the autoencoder.
   const std::vector<std::string> expected_order = {"matcher-operators", "matcher-training", "operators", "maps",
                                                    "basis", "training"};
   std::vector<std::string> seen;
-  for (const std::string& stage : *stages_) {
+  for (const std::string& stage : stages) {
     if (std::find(expected_order.begin(), expected_order.end(), stage) != expected_order.end()) seen.push_back(stage);
   }
   seen.erase(std::unique(seen.begin(), seen.end()), seen.end());
   EXPECT_EQ(seen, expected_order);
 
-  const Json config = Json::parse(trained_->manifest.config_json);
+  const Json config = Json::parse(trained.manifest.config_json);
   EXPECT_EQ(config.at("maps"), "learned");
   EXPECT_EQ(config.at("matcher").at("width"), 32);
-  const Json training = Json::parse(trained_->manifest.training_json);
+  const Json training = Json::parse(trained.manifest.training_json);
   EXPECT_GT(training.at("learned_edges").get<int>(), 0);
   EXPECT_EQ(training.at("ground_truth_edges").get<int>(), 0);
-  const Json& matcher = training.at("matcher");
-  EXPECT_TRUE(matcher.at("trained_with_this_model").get<bool>());
-  EXPECT_FALSE(matcher.at("labels_read").get<bool>());
-  EXPECT_EQ(matcher.at("epoch_losses").size(), 30u);
+  const Json& matcher_training = training.at("matcher");
+  EXPECT_TRUE(matcher_training.at("trained_with_this_model").get<bool>());
+  EXPECT_FALSE(matcher_training.at("labels_read").get<bool>());
+  EXPECT_EQ(matcher_training.at("epoch_losses").size(), 30u);
   EXPECT_EQ(training.at("options").at("distance_loss_weight"), 10.0);
   EXPECT_EQ(training.at("options").at("distance_loss_form"), "squared");
 
-  const std::vector<double>& losses = trained_->training.epoch_losses;
+  const std::vector<double>& losses = trained.training.epoch_losses;
   ASSERT_EQ(losses.size(), 40u);
   EXPECT_LT(losses.back(), 0.5 * losses.front()) << losses.front() << " -> " << losses.back();
-}
 
-TEST_F(UnsupervisedPipelineTest, ThePublishedModelReconstructsAHeldOutShapeBetterThanUntrained) {
+  // Published, served, and scored on the held-out shapes.
+
   ModelStoreOptions store_options;
   store_options.check_loaded = [](const StoredModel& m) { return CheckStoredModelLoads(m); };
   std::unique_ptr<ModelStore> store = ModelStore::Open(scratch_->Sub("store"), store_options).value();
-  ModelManifest manifest = trained_->manifest;
+  ModelManifest manifest = trained.manifest;
   manifest.name = "unsupervised";
   const std::shared_ptr<const StoredModel> stored =
-      store->Publish(manifest, trained_->basis_or_null(), trained_->write_files).value();
+      store->Publish(manifest, trained.basis_or_null(), trained.write_files).value();
   const std::shared_ptr<const LearnedMatcher> matcher = LoadEmbeddedMatcher(*stored).value();
   ASSERT_NE(matcher, nullptr);
 
@@ -211,7 +213,7 @@ TEST_F(UnsupervisedPipelineTest, ThePublishedModelReconstructsAHeldOutShapeBette
   LatentService service(store.get(), &cache);
   const ModelTrainingSpec spec = ResolveTraining(UnsupervisedRequest(1, 1), *dataset_).value();
   const std::shared_ptr<AutoencoderModel> untrained =
-      AutoencoderModel::Create(std::make_shared<const SavedBasis>(*trained_->basis), spec.autoencoder).value();
+      AutoencoderModel::Create(std::make_shared<const SavedBasis>(*trained.basis), spec.autoencoder).value();
   BasisBuildOptions build = spec.build;
   build.matcher = matcher;
   double trained_error = 0, untrained_error = 0, served_error = 0;
@@ -219,13 +221,13 @@ TEST_F(UnsupervisedPipelineTest, ThePublishedModelReconstructsAHeldOutShapeBette
   ASSERT_FALSE(held_out.empty());
   for (const int shape : held_out) {
     // The held-out shape mapped to its template by the model's own matcher, as Encode does.
-    const PreparedShape prepared = PrepareShape(*dataset_, shape, *trained_->basis, build, cache).value();
+    const PreparedShape prepared = PrepareShape(*dataset_, shape, *trained.basis, build, cache).value();
     const AutoencoderExample& e = prepared.example;
     auto reconstruct = [&](const LatentCodec& codec) {
       const Eigen::MatrixXd z = codec.Encode(*e.ops, e.Ytilde, e.xyz).value();
       return codec.Decode(e.template_index, z).value();
     };
-    trained_error += Chamfer(reconstruct(*trained_->autoencoder), e.xyz);
+    trained_error += Chamfer(reconstruct(*trained.autoencoder), e.xyz);
     untrained_error += Chamfer(reconstruct(*untrained), e.xyz);
     // Through the service: Encode matches the raw mesh with the carried matcher; Decode returns the caller's frame.
     const TriMesh mesh = LoadShapeMesh(*dataset_, shape).value();
@@ -253,6 +255,10 @@ TEST_F(UnsupervisedPipelineTest, CancellingStopsTheMatcherStage) {
       });
   EXPECT_EQ(cancelled.status().code(), absl::StatusCode::kCancelled);
   EXPECT_EQ(last_stage, "matcher-training");
+  // A spec that both gives a matcher and asks for one to be trained is refused, not silently resolved.
+  ModelTrainingSpec both = spec;
+  both.build.matcher = LearnedMatcher::Create(spec.matcher).value();
+  EXPECT_EQ(TrainModel(*dataset_, both, *cache_).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
 TEST_F(UnsupervisedPipelineTest, AStoppedJobResumesBothTrainingsFromTheirCheckpoints) {
