@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <map>
+#include <string>
 
 #include "absl/strings/str_format.h"
 
@@ -30,8 +31,8 @@ std::string FormatDuration(double seconds) {
 
 ModelTrainingCallback StderrTrainingProgress() {
   const bool terminal = isatty(STDERR_FILENO) != 0;
-  return [terminal, last_epoch = 0](const ModelTrainingProgress& p) mutable {
-    if (p.stage != "training") {
+  return [terminal, last_epoch = 0, last_stage = std::string()](const ModelTrainingProgress& p) mutable {
+    if (p.epochs <= 0) {  // the stages before a training: one line every 5 %
       const int64_t every = std::max<int64_t>(1, p.total / 20);
       if (p.step == 1 || p.step == p.total || p.step % every == 0) {
         std::fprintf(stderr, "[%s %lld/%lld] %s\n", p.stage.c_str(), static_cast<long long>(p.step),
@@ -44,14 +45,17 @@ ModelTrainingCallback StderrTrainingProgress() {
     const int width = 24;
     const int filled = p.total > 0 ? static_cast<int>(width * p.step / p.total) : 0;
     const std::string bar = std::string(filled, '#') + std::string(width - filled, ' ');
-    const std::string line = absl::StrFormat("[epoch %d/%d] [%s] step %d/%d loss %.5g (epoch mean %.5g) ETA %s",
-                                             p.epoch, p.epochs, bar, p.step, p.total, p.loss, p.epoch_loss,
+    // "training", or "matcher-training" (the matcher a --maps learned run trains first), named as such.
+    const std::string who = p.stage == "training" ? "" : p.stage + " ";
+    const std::string line = absl::StrFormat("[%sepoch %d/%d] [%s] step %d/%d loss %.5g (epoch mean %.5g) ETA %s",
+                                             who, p.epoch, p.epochs, bar, p.step, p.total, p.loss, p.epoch_loss,
                                              FormatDuration(p.eta_seconds));
     if (terminal) {
       std::fprintf(stderr, "\r%s\033[K%s", line.c_str(), p.step == p.total ? "\n" : "");
-    } else if (epoch_end && p.epoch != last_epoch) {
+    } else if (epoch_end && (p.epoch != last_epoch || p.stage != last_stage)) {
       std::fprintf(stderr, "%s\n", line.c_str());
       last_epoch = p.epoch;
+      last_stage = p.stage;
     }
     return absl::OkStatus();
   };

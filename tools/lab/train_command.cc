@@ -270,6 +270,14 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(0.0, 1e9));
   cmd->add_option("--matcher-features", o->matcher.features, "matcher: output features per vertex (default 128)")
       ->check(CLI::Range(1, 4096));
+  cmd->add_option("--matcher-width", o->matcher.width,
+                  "--maps learned without --matcher: the matcher's DiffusionNet width (default 128; --model matcher: "
+                  "--width)")
+      ->check(CLI::Range(1, 4096));
+  cmd->add_option("--matcher-blocks", o->matcher.blocks,
+                  "--maps learned without --matcher: the matcher's DiffusionNet blocks (default 4; --model matcher: "
+                  "--blocks)")
+      ->check(CLI::Range(1, 64));
   cmd->add_option("--matcher-dropout", o->matcher.dropout_probability,
                   "matcher: dropout probability in training (default 0.5; 0: off)")
       ->check(CLI::Range(0.0, 0.99))

@@ -243,7 +243,19 @@ TEST_F(ModelCommandsTest, MatcherTrainsScoresAndLendsItsMaps) {
   EXPECT_GT(b["seconds"]["train_step"].get<double>(), 0);
   EXPECT_GT(b["seconds"]["match"].get<double>(), 0);
 
-  RunResult r = Run("train --dataset " + Data() + " --model linear --k1 12 --k2 10 --maps learned --out " + Sub("x"));
+  // train --maps learned without --matcher trains the matcher first (the unsupervised pipeline), with --matcher-*.
+  const RunResult unsupervised =
+      Run("train --dataset " + Data() + " --model linear --k1 12 --k2 10 --maps learned --matcher-epochs 1 "
+          "--matcher-width 16 --matcher-blocks 1 --matcher-k 10 --matcher-features 16 --shapes-per-step 3 --out " +
+          Sub("linear-unsupervised") + " --json");
+  ASSERT_EQ(unsupervised.exit_code, 0) << unsupervised.errors;
+  const Json u = Parse(unsupervised);
+  EXPECT_EQ(u["config"]["matcher"]["width"], 16);
+  EXPECT_EQ(u["training"]["matcher"]["epochs_run"], 1);
+  EXPECT_TRUE(u["training"]["matcher"]["trained_with_this_model"].get<bool>());
+  EXPECT_NE(unsupervised.errors.find("matcher-training"), std::string::npos) << unsupervised.errors;
+  // Commands that only build a basis need a matcher to use.
+  RunResult r = Run("fmn --dataset " + Data() + " --maps learned --k1 12 --k2 10 --out " + Sub("x"));
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.errors.find("--matcher"), std::string::npos) << r.errors;
   r = Run("train --dataset " + Data() + tiny_matcher + " --k1 12 --out " + Sub("x"));
