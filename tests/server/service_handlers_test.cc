@@ -109,6 +109,15 @@ class HandlersTest : public ::testing::Test {
     return op;
   }
 
+  // A matcher small enough to train in seconds.
+  static void SetTinyMatcher(pb::MatcherOptions* m) {
+    m->set_k(10);
+    m->set_width(16);
+    m->set_blocks(1);
+    m->set_features(16);
+    m->set_epochs(2);
+  }
+
   static pb::Mesh TestMesh() {
     const Dataset dataset = LoadDataset(scratch_->Sub("data/synth")).value();
     pb::Mesh mesh;
@@ -411,12 +420,7 @@ TEST_F(HandlersTest, TrainsAMatcherThatMatchesAndBuildsAnotherModelsMaps) {
   request.set_name("matcher");
   request.set_server_dataset("synth");
   request.set_kind("matcher");
-  pb::MatcherOptions* m = request.mutable_matcher();
-  m->set_k(10);
-  m->set_width(16);
-  m->set_blocks(1);
-  m->set_features(16);
-  m->set_epochs(2);
+  SetTinyMatcher(request.mutable_matcher());
   const pb::Operation trained = TrainAndWait(request);
   ASSERT_EQ(trained.state(), pb::Operation::SUCCEEDED) << trained.error_message();
   pb::ModelRef ref;
@@ -509,12 +513,7 @@ TEST_F(HandlersTest, TrainsAMatcherThatMatchesAndBuildsAnotherModelsMaps) {
 TEST_F(HandlersTest, TrainsItsOwnMatcherForLearnedMapsAndPublishesOneModel) {
   pb::TrainRequest request = LinearTrainRequest("unsupervised");
   request.set_maps("learned");
-  pb::MatcherOptions* m = request.mutable_matcher();
-  m->set_k(10);
-  m->set_width(16);
-  m->set_blocks(1);
-  m->set_features(16);
-  m->set_epochs(2);
+  SetTinyMatcher(request.mutable_matcher());
   std::vector<std::string> stages;
   const pb::Operation trained = TrainAndWait(request, &stages);
   ASSERT_EQ(trained.state(), pb::Operation::SUCCEEDED) << trained.error_message();
