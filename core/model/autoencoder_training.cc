@@ -14,6 +14,7 @@
 #include "core/common/timer.h"
 #include "core/model/autoencoder_model_internal.h"
 #include "core/nn/reconstruction_loss.h"
+#include "core/nn/row_rotation.h"
 #include "core/nn/torch_runtime.h"
 #include "core/nn/training_checkpoint.h"
 #include "core/nn/weight_average.h"
@@ -115,21 +116,6 @@ absl::Status CheckAutoencoderTrainingOptions(const AutoencoderTrainingOptions& o
   return absl::OkStatus();
 }
 
-namespace {
-
-// The rotation by `angle` about coordinate axis `axis`, transposed, for row vectors: rotated = xyz.mm(result).
-torch::Tensor RowRotation(int axis, double angle, const torch::TensorOptions& options) {
-  const double c = std::cos(angle), s = std::sin(angle);
-  const int a = (axis + 1) % 3, b = (axis + 2) % 3;  // the plane the rotation turns
-  torch::Tensor r = torch::eye(3, torch::TensorOptions().dtype(torch::kFloat64));
-  r[a][a] = c;
-  r[a][b] = s;
-  r[b][a] = -s;
-  r[b][b] = c;
-  return r.to(options);
-}
-
-}  // namespace
 
 nn::ReconstructionLossOptions LossOptionsOf(const AutoencoderTrainingOptions& options) {
   nn::ReconstructionLossOptions loss;
@@ -213,7 +199,7 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
         torch::Tensor xyz = t.xyz, target = t.target;
         if (options.augment_rotation_axis >= 0) {
           const double angle = std::uniform_real_distribution<double>(0, 2 * M_PI)(generator);
-          const torch::Tensor r = RowRotation(options.augment_rotation_axis, angle, xyz.options());
+          const torch::Tensor r = nn::RowRotation(options.augment_rotation_axis, angle, xyz.options());
           xyz = torch::mm(xyz, r);  // both are centred (area-normalised frame): turned about the centre
           target = torch::mm(target, r);
         }

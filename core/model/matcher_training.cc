@@ -12,6 +12,7 @@
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
 #include "core/model/autoencoder_training.h"
+#include "core/nn/row_rotation.h"
 #include "core/nn/torch_runtime.h"
 #include "core/nn/training_checkpoint.h"
 
@@ -71,18 +72,6 @@ std::vector<std::vector<int>> MatcherEpochGroups(const std::vector<std::string>&
 }
 
 namespace {
-
-// The rotation by `angle` about coordinate axis `axis`, transposed, for row vectors: rotated = xyz.mm(result).
-torch::Tensor RowRotation(int axis, double angle, const torch::TensorOptions& options) {
-  const double c = std::cos(angle), s = std::sin(angle);
-  const int a = (axis + 1) % 3, b = (axis + 2) % 3;
-  torch::Tensor r = torch::eye(3, torch::TensorOptions().dtype(torch::kFloat64));
-  r[a][a] = c;
-  r[a][b] = s;
-  r[b][a] = -s;
-  r[b][b] = c;
-  return r.to(options);
-}
 
 double LearningRate(const MatcherTrainingOptions& o, int epoch) {
   if (o.lr_step_epochs <= 0) return o.learning_rate;
@@ -164,7 +153,7 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
         }
         const double angle = std::uniform_real_distribution<double>(0, 2 * M_PI)(generator);
         MatcherShape copy = shapes[i].shape;  // tensors are shared; only the input is replaced
-        copy.input = torch::mm(copy.input, RowRotation(options.augment_rotation_axis, angle, copy.input.options()));
+        copy.input = torch::mm(copy.input, nn::RowRotation(options.augment_rotation_axis, angle, copy.input.options()));
         turned.push_back(std::move(copy));
         members.push_back(&turned.back());
       }
