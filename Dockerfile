@@ -41,6 +41,7 @@ RUN apt-get update \
       libqhull-r8.0 \
       libxxhash0 \
       libprometheus-cpp-core1.0 \
+      libtorch1.13 \
  && rm -rf /var/lib/apt/lists/*
 
 RUN groupadd --system --gid 10001 meshae \

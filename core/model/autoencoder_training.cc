@@ -12,7 +12,10 @@
 #include "absl/strings/str_cat.h"
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
+#include "core/distributed/data_parallel.h"
+#include "core/distributed/step_shard.h"
 #include "core/model/autoencoder_model_internal.h"
+#include "core/nn/diffusion_net.h"
 #include "core/nn/reconstruction_loss.h"
 #include "core/nn/row_rotation.h"
 #include "core/nn/torch_runtime.h"
@@ -113,6 +116,10 @@ absl::Status CheckAutoencoderTrainingOptions(const AutoencoderTrainingOptions& o
         absl::StrCat("weight_average_decay must be in [0, 1), got ", o.weight_average_decay));
   }
   if (o.resume && o.checkpoint_dir.empty()) return absl::InvalidArgumentError("resume needs a checkpoint directory");
+  if (o.batch_size < 1 || o.batch_size > kMaxBatchSize) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("batch_size: need 1 <= batch_size <= ", kMaxBatchSize, ", got ", o.batch_size));
+  }
   return absl::OkStatus();
 }
 
@@ -161,7 +168,13 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
   if (options.weight_average_decay > 0) {
     average = std::make_unique<nn::WeightAverage>(network->parameters(), options.weight_average_decay);
   }
+  distributed::DataParallelGroup* const group = options.parallel.get();
+  const int world = group != nullptr ? group->world_size() : 1;
+  const int rank = group != nullptr ? group->rank() : 0;
+  const bool writes_checkpoints = !options.checkpoint_dir.empty() && rank == 0;
   TrainingReport report;
+  report.world_size = world;
+  report.items_per_step = static_cast<int64_t>(options.batch_size) * world;
   int start_epoch = 1;
   if (!options.checkpoint_dir.empty()) {
     std::error_code ec;
@@ -175,63 +188,105 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
       if (done > 0) spdlog::info("training: resumed after epoch {} from {}", done, options.checkpoint_dir);
     }
   }
+  if (group != nullptr) {
+    // Every rank must train the same examples the same way, from the same point, with the same weights.
+    std::string fingerprint = absl::StrCat(examples.size(), " examples, batch ", options.batch_size, ", epochs ",
+                                           options.epochs, ", seed ", options.seed, ", lr ", options.learning_rate);
+    for (const AutoencoderExample& e : examples) absl::StrAppend(&fingerprint, " ", e.name);
+    MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("autoencoder-training", fingerprint, "training examples and options"));
+    MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("autoencoder-resumed-epoch", std::to_string(start_epoch - 1),
+                                                "checkpoint (the epoch it resumes after; the checkpoint directory "
+                                                "must be shared by every rank)"));
+    MESHAE_RETURN_IF_ERROR(distributed::BroadcastModule(group, *network, "broadcasting the initial weights"));
+    if (average && start_epoch == 1) average->Reset();  // a fresh average starts from the broadcast weights
+  }
+  const double communication_before = group != nullptr ? group->communication_seconds() : 0;
 
-  const int64_t steps_per_epoch = static_cast<int64_t>(data.size());
+  const int64_t steps_per_epoch = distributed::StepsPerEpoch(static_cast<int64_t>(data.size()), options.batch_size, world);
   const int64_t total_steps = steps_per_epoch * std::max(0, options.epochs - start_epoch + 1);
   TrainingLoop loop(options.epochs, total_steps, progress);
+  const std::vector<torch::Tensor> parameters = network->parameters();
+  nn::ClampDiffusionTimes(*network);
   network->train();
   absl::Status stopped;
   for (int epoch = start_epoch; epoch <= options.epochs && stopped.ok(); ++epoch) {
     const double lr = LearningRate(options, epoch);
     loop.StartEpoch(epoch, lr);
-    for (auto& group : optimizer.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
-    // Everything random in an epoch derives from (seed, epoch): a resumed run repeats the epochs it replaces.
-    torch::manual_seed(options.seed * 1000003 + epoch);
-    std::mt19937_64 generator(options.seed * 7919 + epoch);
+    for (auto& param_group : optimizer.param_groups()) {
+      static_cast<torch::optim::AdamOptions&>(param_group.options()).lr(lr);
+    }
+    // The epoch's order derives from (seed, epoch) and each example's randomness from its position in it
+    // (distributed::ItemSeed): a resumed run repeats the epochs it replaces, and the rank layout changes nothing.
+    std::mt19937_64 shuffler(options.seed * 7919 + epoch);
     std::vector<int64_t> order(data.size());
     std::iota(order.begin(), order.end(), 0);
-    std::shuffle(order.begin(), order.end(), generator);
-    for (const int64_t i : order) {
-      const ExampleTensors& t = data[i];
-      double loss_value = 0;
+    std::shuffle(order.begin(), order.end(), shuffler);
+    for (int64_t step = 0; step < steps_per_epoch && stopped.ok(); ++step) {
+      const distributed::StepShard shard =
+          distributed::ShardOfStep(static_cast<int64_t>(data.size()), options.batch_size, world, rank, step);
+      std::string last_example;
+      std::vector<double> loss_sum{0.0};
       try {
         optimizer.zero_grad();
-        torch::Tensor xyz = t.xyz, target = t.target;
-        if (options.augment_rotation_axis >= 0) {
-          const double angle = std::uniform_real_distribution<double>(0, 2 * M_PI)(generator);
-          const torch::Tensor r = nn::RowRotation(options.augment_rotation_axis, angle, xyz.options());
-          xyz = torch::mm(xyz, r);  // both are centred (area-normalised frame): turned about the centre
-          target = torch::mm(target, r);
+        for (int64_t position = shard.begin; position < shard.end; ++position) {
+          const int64_t i = order[position];
+          const ExampleTensors& t = data[i];
+          last_example = examples[i].name;
+          const uint64_t item_seed = distributed::ItemSeed(options.seed, epoch, position);
+          torch::manual_seed(item_seed);  // dropout
+          std::mt19937_64 generator(item_seed);
+          torch::Tensor xyz = t.xyz, target = t.target;
+          if (options.augment_rotation_axis >= 0) {
+            const double angle = std::uniform_real_distribution<double>(0, 2 * M_PI)(generator);
+            const torch::Tensor r = nn::RowRotation(options.augment_rotation_axis, angle, xyz.options());
+            xyz = torch::mm(xyz, r);  // both are centred (area-normalised frame): turned about the centre
+            target = torch::mm(target, r);
+          }
+          if (options.augment_scale > 0) {
+            const std::array<double, 3> f = RandomStretch(options.augment_scale, generator);
+            const torch::Tensor stretch = torch::tensor({f[0], f[1], f[2]}, xyz.options());
+            xyz = xyz * stretch;  // about the centre, as the rotation
+            target = target * stretch;
+          }
+          const torch::Tensor z = network->Encode(xyz, t.ops, t.pool);
+          const torch::Tensor predicted = network->Decode(z, impl.templates[t.template_index]);
+          const torch::Tensor loss = nn::ReconstructionLoss(predicted, target, loss_options, &generator);
+          // The step's gradient is the mean over all of its examples, on every rank together.
+          (loss / static_cast<double>(shard.step_items)).backward();
+          loss_sum[0] += loss.item<double>();
         }
-        if (options.augment_scale > 0) {
-          const std::array<double, 3> f = RandomStretch(options.augment_scale, generator);
-          const torch::Tensor stretch = torch::tensor({f[0], f[1], f[2]}, xyz.options());
-          xyz = xyz * stretch;  // about the centre, as the rotation
-          target = target * stretch;
-        }
-        const torch::Tensor z = network->Encode(xyz, t.ops, t.pool);
-        const torch::Tensor predicted = network->Decode(z, impl.templates[t.template_index]);
-        const torch::Tensor loss = nn::ReconstructionLoss(predicted, target, loss_options, &generator);
-        loss.backward();
-        optimizer.step();
-        if (average) average->Update();
-        loss_value = loss.item<double>();
       } catch (const c10::Error& e) {
-        stopped = absl::InternalError(absl::StrCat("training step on ", examples[i].name, ": ",
-                                                   e.what_without_backtrace()));
+        stopped = absl::InternalError(absl::StrCat("training step on ", last_example, ": ", e.what_without_backtrace()));
         break;
       }
-      if (absl::Status s = loop.RecordStep(loss_value, absl::StrCat("training on ", examples[i].name)); !s.ok()) {
+      if (absl::Status s = distributed::SumGradients(group, parameters, loss_sum,
+                                                     absl::StrCat("gradient sum of epoch ", epoch, " step ", step + 1));
+          !s.ok()) {
+        stopped = s;
+        break;
+      }
+      try {
+        optimizer.step();
+        nn::ClampDiffusionTimes(*network);  // on every rank, whether or not it ran a forward this step
+        if (average) average->Update();
+      } catch (const c10::Error& e) {
+        stopped = absl::InternalError(absl::StrCat("optimiser step: ", e.what_without_backtrace()));
+        break;
+      }
+      const double loss_value = loss_sum[0] / static_cast<double>(std::max<int64_t>(1, shard.step_items));
+      if (absl::Status s = loop.RecordStep(loss_value, absl::StrCat("training on ", last_example.empty() ? "a batch" : last_example));
+          !s.ok()) {
         stopped = s;
         break;
       }
     }
     if (!stopped.ok()) break;
     loop.EndEpoch(report);
-    if (!options.checkpoint_dir.empty() && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
+    if (writes_checkpoints && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
       stopped = nn::SaveTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, average.get(), epoch);
     }
   }
+  if (group != nullptr) report.communication_seconds = group->communication_seconds() - communication_before;
   network->eval();
   MESHAE_RETURN_IF_ERROR(stopped);
   if (average) average->CopyInto();  // the published weights are the average (the checkpoint keeps both)

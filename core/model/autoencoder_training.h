@@ -1,5 +1,6 @@
-// Supervised training of an AutoencoderModel (docs/design.md section 7): Adam (lr 1e-3, betas 0.9 / 0.99), batch 1,
-// lr x 0.7 every 50 epochs, seeded shuffles, checkpoints every N epochs and resumption from the last one.
+// Supervised training of an AutoencoderModel (docs/design.md section 7): Adam (lr 1e-3, betas 0.9 / 0.99), batch 1
+// (or more, averaged), lr x 0.7 every 50 epochs, seeded shuffles, checkpoints every N epochs and resumption from the
+// last one, in one process or data-parallel over several (docs/design.md section 14).
 //
 // Loss per example: L1 = (1/#V_t) sum_v ||Xhat_v - X_s[T_ts[v]]||^2, plus lambda L2 with
 // L2 = mean over pairs (a, b) of a vertex subset S of (D(X_a, X_b) - D(Xhat_a, Xhat_b))^2, D the squared distance
@@ -27,6 +28,10 @@
 #include "core/nn/matmul_precision.h"
 #include "core/nn/reconstruction_loss_options.h"
 #include "core/spectral/mesh_operators.h"
+
+namespace meshae::distributed {
+class DataParallelGroup;  // core/distributed/data_parallel.h
+}
 
 namespace meshae {
 
@@ -78,7 +83,16 @@ struct AutoencoderTrainingOptions {
   // Precision of the networks' block products for this run (core/nn/matmul_precision.h); the weights, optimiser
   // and checkpoints stay float32 either way, so a run may resume in the other precision.
   nn::MatmulPrecision matmul_precision = nn::MatmulPrecision::kFloat32;
+  // Examples per optimiser step (on each rank when data-parallel): their gradients are averaged. 1 is the paper's.
+  int batch_size = 1;
+  // Data-parallel training (docs/design.md section 14): null trains in this process alone. With a group, every
+  // rank gets the same examples and options, trains its share of every step (core/distributed/step_shard.h) and
+  // averages gradients with the others; only rank 0 writes checkpoints. A run of W ranks with batch b follows
+  // the same trajectory as one process with batch W x b.
+  std::shared_ptr<distributed::DataParallelGroup> parallel;
 };
+
+inline constexpr int kMaxBatchSize = 4096;
 
 // InvalidArgument naming the first option out of range: the one check of these options, which ResolveTraining
 // (core/service/training_request.h) runs on every request and TrainAutoencoder on its arguments.

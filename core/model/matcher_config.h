@@ -4,10 +4,15 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "absl/status/status.h"
 #include "core/nn/matmul_precision.h"
+
+namespace meshae::distributed {
+class DataParallelGroup;  // core/distributed/data_parallel.h
+}
 
 namespace meshae {
 
@@ -66,6 +71,10 @@ struct MatcherTrainingOptions {
   bool resume = false;
   int threads = 0;             // LibTorch intra-op threads (0: leave as configured)
   nn::MatmulPrecision matmul_precision = nn::MatmulPrecision::kFloat32;
+  // Shape groups per optimiser step (on each rank when data-parallel), their gradients averaged; 1 by default.
+  int groups_per_step = 1;
+  // Data-parallel training as the autoencoder's (AutoencoderTrainingOptions::parallel): null trains alone.
+  std::shared_ptr<distributed::DataParallelGroup> parallel;
 };
 
 // InvalidArgument naming the first option out of range.

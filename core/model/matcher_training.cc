@@ -11,7 +11,10 @@
 #include "absl/strings/str_cat.h"
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
+#include "core/distributed/data_parallel.h"
+#include "core/distributed/step_shard.h"
 #include "core/model/autoencoder_training.h"
+#include "core/nn/diffusion_net.h"
 #include "core/nn/row_rotation.h"
 #include "core/nn/torch_runtime.h"
 #include "core/nn/training_checkpoint.h"
@@ -45,6 +48,10 @@ absl::Status CheckMatcherTrainingOptions(const MatcherTrainingOptions& o) {
   if (o.augment_rotation_axis < -1 || o.augment_rotation_axis > 2) {
     return absl::InvalidArgumentError(
         absl::StrCat("augment_rotation_axis must be 0, 1, 2 (x, y, z) or -1 (off), got ", o.augment_rotation_axis));
+  }
+  if (o.groups_per_step < 1 || o.groups_per_step > kMaxBatchSize) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("groups_per_step: need 1 <= groups_per_step <= ", kMaxBatchSize, ", got ", o.groups_per_step));
   }
   return absl::OkStatus();
 }
@@ -111,7 +118,12 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
   const nn::ScopedMatmulPrecision precision(options.matmul_precision);
 
   torch::optim::Adam optimizer(network->parameters(), torch::optim::AdamOptions(options.learning_rate));
+  distributed::DataParallelGroup* const group = options.parallel.get();
+  const int world = group != nullptr ? group->world_size() : 1;
+  const int rank = group != nullptr ? group->rank() : 0;
   TrainingReport report;
+  report.world_size = world;
+  report.items_per_step = static_cast<int64_t>(options.groups_per_step) * world;
   int start_epoch = 1;
   if (!options.checkpoint_dir.empty()) {
     std::error_code ec;
@@ -125,51 +137,92 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
       if (done > 0) spdlog::info("matcher training: resumed after epoch {} from {}", done, options.checkpoint_dir);
     }
   }
+  if (group != nullptr) {
+    std::string fingerprint = absl::StrCat(shapes.size(), " shapes, groups ", options.groups_per_step, " of ",
+                                           options.shapes_per_step, ", epochs ", options.epochs, ", seed ",
+                                           options.seed, ", lr ", options.learning_rate);
+    for (const MatcherTrainingShape& s : shapes) absl::StrAppend(&fingerprint, " ", s.name);
+    MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("matcher-training", fingerprint, "matcher training shapes and options"));
+    MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("matcher-resumed-epoch", std::to_string(start_epoch - 1),
+                                                "matcher checkpoint (the epoch it resumes after; the checkpoint "
+                                                "directory must be shared by every rank)"));
+    MESHAE_RETURN_IF_ERROR(distributed::BroadcastModule(group, *network, "broadcasting the matcher's initial weights"));
+  }
+  const double communication_before = group != nullptr ? group->communication_seconds() : 0;
 
   // The number of groups is the same every epoch (it depends only on the category sizes).
   std::mt19937_64 counter(0);
-  const int64_t steps_per_epoch = static_cast<int64_t>(MatcherEpochGroups(categories, options.shapes_per_step, counter).size());
+  const int64_t groups_per_epoch =
+      static_cast<int64_t>(MatcherEpochGroups(categories, options.shapes_per_step, counter).size());
+  const int64_t steps_per_epoch = distributed::StepsPerEpoch(groups_per_epoch, options.groups_per_step, world);
   const int64_t total_steps = steps_per_epoch * std::max(0, options.epochs - start_epoch + 1);
   TrainingLoop loop(options.epochs, total_steps, progress);
+  const std::vector<torch::Tensor> parameters = network->parameters();
+  const bool rotate = network->config().input == MatcherInput::kXyz && options.augment_rotation_axis >= 0;
+  nn::ClampDiffusionTimes(*network);
   network->train();
   absl::Status stopped;
   for (int epoch = start_epoch; epoch <= options.epochs && stopped.ok(); ++epoch) {
     const double lr = LearningRate(options, epoch);
     loop.StartEpoch(epoch, lr);
-    for (auto& group : optimizer.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
-    // Everything random in an epoch derives from (seed, epoch): a resumed run repeats the epochs it replaces.
-    torch::manual_seed(options.seed * 1000003 + epoch);
-    std::mt19937_64 generator(options.seed * 7919 + epoch);
-    const std::vector<std::vector<int>> groups = MatcherEpochGroups(categories, options.shapes_per_step, generator);
-    for (const std::vector<int>& group : groups) {
-      std::vector<const MatcherShape*> members;
-      std::vector<MatcherShape> turned;  // xyz input with rotation augmentation: copies with turned inputs
-      turned.reserve(group.size());
-      const bool rotate = network->config().input == MatcherInput::kXyz && options.augment_rotation_axis >= 0;
-      for (int i : group) {
-        if (!rotate) {
-          members.push_back(&shapes[i].shape);
-          continue;
-        }
-        const double angle = std::uniform_real_distribution<double>(0, 2 * M_PI)(generator);
-        MatcherShape copy = shapes[i].shape;  // tensors are shared; only the input is replaced
-        copy.input = torch::mm(copy.input, nn::RowRotation(options.augment_rotation_axis, angle, copy.input.options()));
-        turned.push_back(std::move(copy));
-        members.push_back(&turned.back());
-      }
-      double loss_value = 0;
+    for (auto& param_group : optimizer.param_groups()) {
+      static_cast<torch::optim::AdamOptions&>(param_group.options()).lr(lr);
+    }
+    // The epoch's groups derive from (seed, epoch), each group's randomness from its position among them
+    // (distributed::ItemSeed): resumed runs repeat their epochs, and the rank layout changes nothing.
+    std::mt19937_64 grouper(options.seed * 7919 + epoch);
+    const std::vector<std::vector<int>> groups = MatcherEpochGroups(categories, options.shapes_per_step, grouper);
+    for (int64_t step = 0; step < steps_per_epoch && stopped.ok(); ++step) {
+      const distributed::StepShard shard =
+          distributed::ShardOfStep(groups_per_epoch, options.groups_per_step, world, rank, step);
+      std::vector<double> loss_sum{0.0};
       try {
         optimizer.zero_grad();
-        const torch::Tensor loss = MatcherLoss(network, members, options.loss, &generator);
-        loss.backward();
-        if (options.gradient_clip > 0) torch::nn::utils::clip_grad_norm_(network->parameters(), options.gradient_clip);
-        optimizer.step();
-        loss_value = loss.item<double>();
+        for (int64_t position = shard.begin; position < shard.end; ++position) {
+          const std::vector<int>& members_of_group = groups[position];
+          const uint64_t item_seed = distributed::ItemSeed(options.seed, epoch, position);
+          torch::manual_seed(item_seed);  // dropout
+          std::mt19937_64 generator(item_seed);
+          std::vector<const MatcherShape*> members;
+          std::vector<MatcherShape> turned;  // xyz input with rotation augmentation: copies with turned inputs
+          turned.reserve(members_of_group.size());
+          for (int i : members_of_group) {
+            if (!rotate) {
+              members.push_back(&shapes[i].shape);
+              continue;
+            }
+            const double angle = std::uniform_real_distribution<double>(0, 2 * M_PI)(generator);
+            MatcherShape copy = shapes[i].shape;  // tensors are shared; only the input is replaced
+            copy.input =
+                torch::mm(copy.input, nn::RowRotation(options.augment_rotation_axis, angle, copy.input.options()));
+            turned.push_back(std::move(copy));
+            members.push_back(&turned.back());
+          }
+          const torch::Tensor loss = MatcherLoss(network, members, options.loss, &generator);
+          (loss / static_cast<double>(shard.step_items)).backward();
+          loss_sum[0] += loss.item<double>();
+        }
       } catch (const c10::Error& e) {
-        stopped = absl::InternalError(absl::StrCat("matcher training step on ", shapes[group.front()].name, " and ",
-                                                   group.size() - 1, " more: ", e.what_without_backtrace()));
+        stopped = absl::InternalError(absl::StrCat("matcher training step ", step + 1, " of epoch ", epoch, ": ",
+                                                   e.what_without_backtrace()));
         break;
       }
+      if (absl::Status s = distributed::SumGradients(
+              group, parameters, loss_sum, absl::StrCat("matcher gradient sum of epoch ", epoch, " step ", step + 1));
+          !s.ok()) {
+        stopped = s;
+        break;
+      }
+      try {
+        // Clipping after the sum: every rank clips the same averaged gradient.
+        if (options.gradient_clip > 0) torch::nn::utils::clip_grad_norm_(parameters, options.gradient_clip);
+        optimizer.step();
+        nn::ClampDiffusionTimes(*network);  // on every rank, whether or not it ran a forward this step
+      } catch (const c10::Error& e) {
+        stopped = absl::InternalError(absl::StrCat("matcher optimiser step: ", e.what_without_backtrace()));
+        break;
+      }
+      const double loss_value = loss_sum[0] / static_cast<double>(std::max<int64_t>(1, shard.step_items));
       if (absl::Status s = loop.RecordStep(loss_value, "matcher training"); !s.ok()) {
         stopped = s;
         break;
@@ -177,10 +230,12 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
     }
     if (!stopped.ok()) break;
     loop.EndEpoch(report);
-    if (!options.checkpoint_dir.empty() && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
+    if (!options.checkpoint_dir.empty() && rank == 0 &&
+        (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
       stopped = nn::SaveTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, nullptr, epoch);
     }
   }
+  if (group != nullptr) report.communication_seconds = group->communication_seconds() - communication_before;
   network->eval();
   MESHAE_RETURN_IF_ERROR(stopped);
   loop.Finish(report);

@@ -36,6 +36,11 @@ struct TrainingReport {
   std::vector<double> epoch_losses;  // mean loss of every epoch run in this call
   double seconds = 0;
   double seconds_per_step = 0;
+  // Data-parallel runs (core/distributed/data_parallel.h): the ranks, the items every step took over all of them,
+  // and this rank's wall time inside collectives (broadcast, gradient sums, barriers).
+  int world_size = 1;
+  int64_t items_per_step = 1;
+  double communication_seconds = 0;
 };
 
 // The bookkeeping every trainer's loop does around its own step (one definition for the autoencoder's and the

@@ -108,6 +108,13 @@ torch::Tensor LearnedTimeDiffusionImpl::Decay(const OperatorTensors& ops) {
   return torch::exp(-ops.evals.unsqueeze(1) * t.unsqueeze(0));  // k by C
 }
 
+void ClampDiffusionTimes(torch::nn::Module& module) {
+  torch::NoGradGuard no_grad;
+  for (const std::shared_ptr<torch::nn::Module>& m : module.modules(/*include_self=*/true)) {
+    if (auto* diffusion = dynamic_cast<LearnedTimeDiffusionImpl*>(m.get())) diffusion->time.clamp_(kMinDiffusionTime);
+  }
+}
+
 torch::Tensor LearnedTimeDiffusionImpl::forward(const torch::Tensor& x, const OperatorTensors& ops) {
   const torch::Tensor spectral = torch::mm(ops.evecs_t_mass, x);  // k by C
   return torch::mm(ops.evecs, spectral * Decay(ops));             // #V by C

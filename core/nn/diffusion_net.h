@@ -43,6 +43,12 @@ class LearnedTimeDiffusionImpl : public torch::nn::Module {
 };
 TORCH_MODULE(LearnedTimeDiffusion);
 
+// Clamps every LearnedTimeDiffusion's time in `module` (recursively) to >= kMinDiffusionTime, in place. Trainers
+// call it before the first step and after every optimiser step: the forward's own clamp only runs on a rank that
+// had an example in the step, so without this a data-parallel rank with none (a short last step) would drift from
+// the others (docs/design.md section 14).
+void ClampDiffusionTimes(torch::nn::Module& module);
+
 // g = tanh(gx * bre + gy * bim) from the diffused features.
 class SpatialGradientFeaturesImpl : public torch::nn::Module {
  public:

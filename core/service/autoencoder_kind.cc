@@ -33,7 +33,7 @@ Json TrainingOptionsJson(const AutoencoderTrainingOptions& o) {
           {"augment_scale", o.augment_scale},
           {"weight_average_decay", o.weight_average_decay},
           {"matmul_precision", std::string(nn::MatmulPrecisionName(o.matmul_precision))},
-          {"batch_size", 1}};
+          {"batch_size", o.batch_size}};
 }
 
 }  // namespace
@@ -62,6 +62,9 @@ absl::StatusOr<TrainedModel> TrainAutoencoderKind(const KindTrainingInput& input
   training["training_seconds"] = out.training.seconds;
   training["seconds_per_step"] = out.training.seconds_per_step;
   training["seconds"] = stage.built.report.seconds.total + out.training.seconds;
+  training["world_size"] = out.training.world_size;  // data-parallel ranks (docs/design.md section 14)
+  training["examples_per_step"] = out.training.items_per_step;
+  if (out.training.world_size > 1) training["communication_seconds"] = out.training.communication_seconds;
   if (!out.training.epoch_losses.empty()) stage.metrics["final_training_loss"] = out.training.epoch_losses.back();
   out.basis = std::move(stage.built.basis);
   std::shared_ptr<AutoencoderModel> model = out.autoencoder;

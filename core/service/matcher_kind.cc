@@ -30,7 +30,8 @@ std::string MatcherTrainingOptionsJson(const MatcherTrainingOptions& o) {
                   {"coupling_temperature", o.loss.coupling_temperature},
                   {"augment_rotation_axis", o.augment_rotation_axis},
                   {"seed", o.seed},
-                  {"matmul_precision", std::string(nn::MatmulPrecisionName(o.matmul_precision))}};
+                  {"matmul_precision", std::string(nn::MatmulPrecisionName(o.matmul_precision))},
+                  {"groups_per_step", o.groups_per_step}};
   return j.dump();
 }
 
@@ -77,7 +78,10 @@ absl::StatusOr<TrainedModel> TrainMatcherKind(const KindTrainingInput& input) {
                    {"resumed_from_epoch", out.training.resumed_from_epoch},
                    {"training_seconds", out.training.seconds},
                    {"seconds_per_step", out.training.seconds_per_step},
-                   {"seconds", out.training.seconds}};
+                   {"seconds", out.training.seconds},
+                   {"world_size", out.training.world_size},
+                   {"groups_per_step", out.training.items_per_step}};
+  if (out.training.world_size > 1) training["communication_seconds"] = out.training.communication_seconds;
   Json metrics = Json::object();
   if (!out.training.epoch_losses.empty()) metrics["final_training_loss"] = out.training.epoch_losses.back();
   out.write_files = [matcher](const std::string& dir) -> absl::Status {

@@ -9,9 +9,15 @@
 // (--matcher-* flags), the basis is built on its maps, the model trained on them (with the distance loss,
 // lambda 10 by default) and written with its matcher inside, so that it encodes new meshes through it.
 //
+// Data-parallel (docs/design.md section 14): start one process per rank with --world-size N --rank R --master
+// HOST:PORT (or the launchers' WORLD_SIZE, RANK, MASTER_ADDR, MASTER_PORT); each trains its share of every step
+// (--batch examples on each rank) and rank 0 writes the checkpoints and the model. The checkpoint directory must
+// be shared by the ranks for --resume.
+//
 // Training state lives next to the output: MODEL_DIR.checkpoints/ (a checkpoint every N epochs; --resume
 // continues from it) and MODEL_DIR.operators/ (the operator cache's disk tier: every training mesh is
 // eigensolved once, ever, and a resumed or repeated run reads them back).
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <string>
@@ -20,6 +26,8 @@
 
 #include "core/common/timer.h"
 #include "core/data/dataset.h"
+#include "core/distributed/data_parallel.h"
+#include "core/distributed/rendezvous.h"
 #include "core/nn/torch_runtime.h"
 #include "core/common/status_macros.h"
 #include "core/service/model_kinds.h"
@@ -42,6 +50,7 @@ struct TrainOptions {
   std::string name;                   // manifest name; default: the output directory's base name
   std::string detail = "none";
   std::string checkpoint_dir, operator_cache_dir;
+  std::string publish_store;          // also publish the model as the next version in this store
   int latent_features = 0;            // 0: the dataset's default (x k2 for global pooling)
   int torch_threads = 1;  // one per process: more oversubscribes a 2-core machine (docs/benchmarks.md)
   bool json = false;
@@ -62,7 +71,20 @@ struct TrainOptions {
   std::string matcher_augment_rotation;
   bool epochs_given = false, lr_given = false, lr_step_given = false, lr_gamma_given = false;
   bool width_given = false, blocks_given = false;
+  // Data-parallel: unset (-1 / empty / 0) falls back to the environment (core/distributed/rendezvous.h).
+  int world_size = -1, rank = -1;
+  std::string master;
+  double collective_timeout = 0;
 };
+
+absl::StatusOr<distributed::RendezvousOptions> Rendezvous(const TrainOptions& o) {
+  distributed::RendezvousFlags flags;
+  if (o.world_size >= 0) flags.world_size = o.world_size;
+  if (o.rank >= 0) flags.rank = o.rank;
+  if (!o.master.empty()) flags.master = o.master;
+  if (o.collective_timeout > 0) flags.timeout_seconds = o.collective_timeout;
+  return distributed::ResolveRendezvous(flags);
+}
 
 std::string DefaultName(const std::string& out_dir) {
   std::string base = std::filesystem::path(out_dir).lexically_normal().filename().string();
@@ -115,6 +137,7 @@ absl::StatusOr<TrainingRequest> MakeRequest(const TrainOptions& o) {
       r.matcher_training.checkpoint_dir = r.training.checkpoint_dir;
       r.matcher_training.resume = o.training.resume;
       r.matcher_training.checkpoint_every = 1;
+      r.matcher_training.groups_per_step = o.training.batch_size;
       MESHAE_ASSIGN_OR_RETURN(r.matcher_training.augment_rotation_axis, ParseRotationAxis(o.augment_rotation));
       r.training = {};  // the autoencoder's options do not apply
     } else {
@@ -132,8 +155,13 @@ int RunTrain(TrainOptions o) {
   Stopwatch total;
   absl::StatusOr<TrainingRequest> request = MakeRequest(o);
   if (!request.ok()) return Fail(request.status());
+  absl::StatusOr<distributed::RendezvousOptions> rendezvous = Rendezvous(o);
+  if (!rendezvous.ok()) return Fail(rendezvous.status());
+  const bool root = rendezvous->rank == 0;  // the rank that writes checkpoints and the model
   // Refuse an unrelated output directory before hours of training, not after (WriteModelDirectory checks again).
-  if (absl::Status s = CheckReplaceableModelDirectory(o.out_dir); !s.ok()) return Fail(s);
+  if (root) {
+    if (absl::Status s = CheckReplaceableModelDirectory(o.out_dir); !s.ok()) return Fail(s);
+  }
   nn::ConfigureTorchThreads(o.torch_threads);
   nn::LogTorchRuntime();
   absl::StatusOr<Dataset> dataset = LoadDataset(o.dataset_path);
@@ -148,15 +176,53 @@ int RunTrain(TrainOptions o) {
   if (ec) return Fail(absl::InternalError(ec.message()), cache_options.disk_directory);
   OperatorCache cache(cache_options);
 
-  absl::StatusOr<TrainedModel> trained = TrainModel(*dataset, *spec, cache, StderrTrainingProgress());
+  std::shared_ptr<distributed::DataParallelGroup> group;
+  if (rendezvous->distributed()) {
+    std::fprintf(stderr, "rank %d of %d: joining the group at %s:%d\n", rendezvous->rank, rendezvous->world_size,
+                 rendezvous->master_host.c_str(), rendezvous->master_port);
+    absl::StatusOr<std::shared_ptr<distributed::DataParallelGroup>> joined =
+        distributed::DataParallelGroup::Join(*rendezvous);
+    if (!joined.ok()) return Fail(joined.status());
+    group = *joined;
+    spec->training.parallel = group;
+    spec->matcher_training.parallel = group;
+  }
+  // Progress from rank 0 only: the ranks step together, and N copies of one bar help nobody.
+  absl::StatusOr<TrainedModel> trained =
+      TrainModel(*dataset, *spec, cache, root ? StderrTrainingProgress() : ModelTrainingCallback());
   if (!trained.ok()) return Fail(trained.status(), o.dataset_path);
+  if (!root) {
+    nlohmann::json out = {{"rank", rendezvous->rank},
+                          {"world_size", rendezvous->world_size},
+                          {"wrote", nullptr},
+                          {"epochs_run", trained->training.epochs_run},
+                          {"seconds_per_step", trained->training.seconds_per_step},
+                          {"communication_seconds", trained->training.communication_seconds},
+                          {"seconds", {{"total", total.Seconds()}}}};
+    if (o.json) std::cout << out.dump(2) << "\n";
+    else std::cout << "rank " << rendezvous->rank << " of " << rendezvous->world_size << " done; rank 0 writes the model\n";
+    return kExitOk;
+  }
   trained->manifest.name = o.name.empty() ? DefaultName(o.out_dir) : o.name;
   trained->manifest.version = 1;
   absl::StatusOr<std::shared_ptr<const StoredModel>> written =
       WriteModelDirectory(o.out_dir, trained->manifest, trained->basis_or_null(), trained->write_files);
   if (!written.ok()) return Fail(written.status(), o.out_dir);
 
+  nlohmann::json published = nullptr;
+  if (!o.publish_store.empty()) {
+    // The store's own publish: a fully written staging directory renamed into place under the store's lock, so a
+    // serving replica's rescan sees the whole version or none of it.
+    absl::StatusOr<std::unique_ptr<ModelStore>> store = ModelStore::Open(o.publish_store);
+    if (!store.ok()) return Fail(store.status(), o.publish_store);
+    absl::StatusOr<std::shared_ptr<const StoredModel>> version =
+        (*store)->Publish(trained->manifest, trained->basis_or_null(), trained->write_files);
+    if (!version.ok()) return Fail(version.status(), o.publish_store);
+    published = {{"store", o.publish_store}, {"version", (*version)->manifest.version}, {"directory", (*version)->directory}};
+  }
+
   nlohmann::json out = {{"out", o.out_dir},
+                        {"published", published},
                         {"name", trained->manifest.name},
                         {"kind", std::string(ModelKindName(spec->kind))},
                         {"config", nlohmann::json::parse(trained->manifest.config_json)},
@@ -233,10 +299,29 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(1, 1000000));
   cmd->add_option("--checkpoint-dir", o->checkpoint_dir, "checkpoint directory (default MODEL_DIR.checkpoints)");
   cmd->add_flag("--resume", o->training.resume, "continue from the checkpoint in the checkpoint directory");
+  cmd->add_option("--publish", o->publish_store,
+                  "also publish the model into this model store as the next version of --name (atomically; a "
+                  "serving meshae-server on that store picks it up at its next rescan)");
   cmd->add_option("--operator-cache", o->operator_cache_dir, "operator cache directory (default MODEL_DIR.operators)");
   cmd->add_option("--torch-threads", o->torch_threads, "LibTorch intra-op threads (default 1; 0: all cores)")
       ->check(CLI::Range(0, 256));
   AddMatmulPrecisionOption(cmd, &o->training.matmul_precision);
+  cmd->add_option("--batch", o->training.batch_size,
+                  "examples per step (on each rank), gradients averaged (default 1, the paper's); --model matcher: "
+                  "shape groups per step")
+      ->check(CLI::Range(1, kMaxBatchSize));
+  cmd->add_option("--world-size", o->world_size,
+                  "data-parallel: number of ranks (default: WORLD_SIZE, else 1)")
+      ->check(CLI::Range(1, distributed::kMaxWorldSize));
+  cmd->add_option("--rank", o->rank, "data-parallel: this process's rank, 0-based (default: RANK, else 0)")
+      ->check(CLI::Range(0, distributed::kMaxWorldSize - 1));
+  cmd->add_option("--master", o->master,
+                  "data-parallel: HOST:PORT of rank 0's rendezvous (default: MASTER_ADDR:MASTER_PORT, else "
+                  "127.0.0.1:29500)");
+  cmd->add_option("--collective-timeout", o->collective_timeout,
+                  "data-parallel: seconds any rank waits for the others before failing, naming the missing rank "
+                  "(default 300)")
+      ->check(CLI::Range(0.1, 86400.0));
   cmd->add_flag("--json", o->json, "print a JSON report");
   AddBasisFlags(cmd, o->basis);
   cmd->add_option("--shapes-per-step", o->matcher_training.shapes_per_step,

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -31,6 +32,9 @@
 #include "core/store/model_store.h"
 #include "core/nn/matmul_precision.h"
 #include "core/nn/operator_tensors.h"
+#include "core/distributed/data_parallel.h"
+#include "core/distributed/step_shard.h"
+#include "tests/testing/free_port.h"
 #include "tests/testing/scratch_dir.h"
 
 namespace meshae {
@@ -556,6 +560,100 @@ TEST_F(AutoencoderTest, ResumedTrainingRepeatsTheStraightRun) {
   ASSERT_EQ(rest->epoch_losses.size(), 2u);
   EXPECT_NEAR(rest->epoch_losses[0], full->epoch_losses[2], 1e-4 * full->epoch_losses[2]);
   EXPECT_NEAR(rest->epoch_losses[1], full->epoch_losses[3], 1e-4 * full->epoch_losses[3]);
+}
+
+// Issue 24's correctness target: W ranks with a per-rank batch of b follow one process with a batch of W x b. Rank
+// 1 starts from other weights (another seed), so the broadcast of rank 0's is part of what is checked; rotation
+// augmentation is on, so each example's random angle must not depend on which rank draws it.
+TEST_F(AutoencoderTest, TwoRanksWithBatchBFollowOneProcessWithBatchTwoB) {
+  constexpr int kBatch = 2, kSteps = 20;
+  const int64_t steps_per_epoch = distributed::StepsPerEpoch(examples_->size(), 2 * kBatch, 1);
+  const int epochs = static_cast<int>((kSteps + steps_per_epoch - 1) / steps_per_epoch);
+  AutoencoderTrainingOptions options = FewEpochs(epochs);
+  options.augment_rotation_axis = 1;
+
+  std::shared_ptr<AutoencoderModel> single = Fresh();
+  AutoencoderTrainingOptions one_process = options;
+  one_process.batch_size = 2 * kBatch;
+  absl::StatusOr<TrainingReport> single_report = TrainAutoencoder(*single, *examples_, one_process);
+  ASSERT_TRUE(single_report.ok()) << single_report.status();
+  ASSERT_GE(epochs * steps_per_epoch, kSteps);
+
+  const int port = testing::FreeLoopbackPort();
+  std::vector<std::shared_ptr<AutoencoderModel>> ranks(2);
+  std::vector<absl::StatusOr<TrainingReport>> reports(2, absl::UnknownError("not run"));
+  std::vector<std::thread> threads;
+  for (int r = 0; r < 2; ++r) {
+    AutoencoderConfig config = SmallConfig();
+    if (r == 1) config.seed = 99;  // different initial weights: rank 0's must be broadcast
+    ranks[r] = Fresh(config);
+    threads.emplace_back([&, r] {
+      distributed::RendezvousOptions rendezvous;
+      rendezvous.world_size = 2;
+      rendezvous.rank = r;
+      rendezvous.master_port = port;
+      rendezvous.timeout_seconds = 60;
+      absl::StatusOr<std::shared_ptr<distributed::DataParallelGroup>> group =
+          distributed::DataParallelGroup::Join(rendezvous);
+      if (!group.ok()) {
+        reports[r] = group.status();
+        return;
+      }
+      AutoencoderTrainingOptions per_rank = options;
+      per_rank.batch_size = kBatch;
+      per_rank.parallel = *group;
+      reports[r] = TrainAutoencoder(*ranks[r], *examples_, per_rank);
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  for (const auto& report : reports) ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_EQ(reports[0]->world_size, 2);
+  EXPECT_EQ(reports[0]->items_per_step, 2 * kBatch);
+  EXPECT_GT(reports[0]->communication_seconds, 0);
+  ASSERT_EQ(reports[0]->epoch_losses.size(), single_report->epoch_losses.size());
+  for (size_t e = 0; e < single_report->epoch_losses.size(); ++e) {
+    EXPECT_NEAR(reports[0]->epoch_losses[e], single_report->epoch_losses[e], 1e-4 * single_report->epoch_losses[e]);
+    EXPECT_DOUBLE_EQ(reports[0]->epoch_losses[e], reports[1]->epoch_losses[e]);  // every rank reports the step's loss
+  }
+  const std::vector<torch::Tensor> expected = single->impl().network->parameters();
+  {
+    const std::vector<torch::Tensor> p0 = ranks[0]->impl().network->parameters();
+    const std::vector<torch::Tensor> p1 = ranks[1]->impl().network->parameters();
+    double between = 0;
+    auto named = ranks[0]->impl().network->named_parameters();
+    for (size_t i = 0; i < p0.size(); ++i) {
+      const double d = (p0[i] - p1[i]).abs().max().item<double>();
+      if (d > 0) std::cerr << named[i].key() << " differs by " << d << "\n";
+      between = std::max(between, d);
+    }
+    EXPECT_EQ(between, 0) << "the ranks' weights differ";
+  }
+  for (int r = 0; r < 2; ++r) {
+    const std::vector<torch::Tensor> got = ranks[r]->impl().network->parameters();
+    ASSERT_EQ(got.size(), expected.size());
+    double worst = 0, scale = 0;
+    for (size_t i = 0; i < got.size(); ++i) {
+      worst = std::max(worst, (got[i] - expected[i]).abs().max().item<double>());
+      scale = std::max(scale, expected[i].abs().max().item<double>());
+    }
+    EXPECT_LT(worst, 1e-4 * scale) << "rank " << r << ": largest weight difference " << worst << " (scale " << scale << ")";
+  }
+  // ... and the batch is a real batch: one process with batch 1 ends elsewhere.
+  std::shared_ptr<AutoencoderModel> batch_one = Fresh();
+  ASSERT_TRUE(TrainAutoencoder(*batch_one, *examples_, options).ok());
+  double moved = 0;
+  for (size_t i = 0; i < expected.size(); ++i) {
+    moved = std::max(moved, (batch_one->impl().network->parameters()[i] - expected[i]).abs().max().item<double>());
+  }
+  EXPECT_GT(moved, 1e-3);
+}
+
+TEST_F(AutoencoderTest, BatchSizeIsChecked) {
+  AutoencoderTrainingOptions o = FewEpochs(1);
+  o.batch_size = 0;
+  EXPECT_THAT(TrainingError(o), HasSubstr("batch_size"));
+  o.batch_size = kMaxBatchSize + 1;
+  EXPECT_THAT(TrainingError(o), HasSubstr("batch_size"));
 }
 
 TEST_F(AutoencoderTest, CancellationStopsAtTheNextStep) {

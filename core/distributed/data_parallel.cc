@@ -1,0 +1,326 @@
+#include "core/distributed/data_parallel.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
+
+#include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
+#include <torch/csrc/distributed/c10d/TCPStore.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "core/common/status_macros.h"
+#include "core/common/timer.h"
+
+namespace meshae::distributed {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr std::chrono::milliseconds kHeartbeatInterval{500};
+// A rank whose heartbeat does not move over this window after a failure is taken for gone.
+constexpr std::chrono::milliseconds kLivenessWindow{2500};
+
+std::string HeartbeatKey(int rank) { return absl::StrCat("meshae/heartbeat/", rank); }
+std::string JoinedKey(int rank) { return absl::StrCat("meshae/joined/", rank); }
+
+std::chrono::milliseconds Millis(double seconds) {
+  return std::chrono::milliseconds(static_cast<int64_t>(std::ceil(seconds * 1000)));
+}
+
+std::string RankList(const std::vector<int>& ranks) {
+  return absl::StrCat(ranks.size() == 1 ? "rank " : "ranks ", absl::StrJoin(ranks, ", "));
+}
+
+c10::intrusive_ptr<c10d::TCPStore> ConnectStore(const RendezvousOptions& o, bool server) {
+  c10d::TCPStoreOptions store;
+  store.port = static_cast<uint16_t>(o.master_port);
+  store.isServer = server;
+  store.numWorkers = server ? c10::optional<size_t>(o.world_size) : c10::nullopt;
+  store.waitWorkers = false;  // the joined keys below say who came, which the store's own wait does not
+  store.timeout = Millis(o.timeout_seconds);
+  return c10::make_intrusive<c10d::TCPStore>(o.master_host, store);
+}
+
+// Bumps this rank's heartbeat counter in the store until stopped, over its own store connection (store clients
+// are not shared between threads), so that a rank blocked in a collective still shows that it is alive.
+class Heartbeat {
+ public:
+  Heartbeat(const RendezvousOptions& o) : thread_([this, o] { Run(o); }) {}
+  ~Heartbeat() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    thread_.join();
+  }
+
+ private:
+  void Run(const RendezvousOptions& o) {
+    c10::intrusive_ptr<c10d::TCPStore> store;
+    try {
+      store = ConnectStore(o, /*server=*/false);
+    } catch (const std::exception&) {
+      return;  // the collectives will fail and say why
+    }
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (!stop_) {
+      try {
+        store->add(HeartbeatKey(o.rank), 1);
+      } catch (const std::exception&) {
+        return;  // the store (rank 0) is gone
+      }
+      wake_.wait_for(lock, kHeartbeatInterval, [this] { return stop_; });
+    }
+  }
+
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool stop_ = false;
+  std::thread thread_;
+};
+
+}  // namespace
+
+struct DataParallelGroup::Impl {
+  c10::intrusive_ptr<c10d::TCPStore> store;
+  c10::intrusive_ptr<c10d::ProcessGroupGloo> group;
+  std::unique_ptr<Heartbeat> heartbeat;
+};
+
+DataParallelGroup::DataParallelGroup(RendezvousOptions options, std::unique_ptr<Impl> impl)
+    : options_(std::move(options)), impl_(std::move(impl)) {}
+
+DataParallelGroup::~DataParallelGroup() {
+  if (impl_ == nullptr) return;
+  impl_->heartbeat.reset();
+  impl_->group.reset();
+}
+
+absl::StatusOr<std::shared_ptr<DataParallelGroup>> DataParallelGroup::Join(const RendezvousOptions& o) {
+  if (!o.distributed()) return absl::InvalidArgumentError("a data-parallel group needs a world size above 1");
+  const std::string address = absl::StrCat(o.master_host, ":", o.master_port);
+  auto impl = std::make_unique<Impl>();
+  try {
+    impl->store = ConnectStore(o, /*server=*/o.rank == 0);
+    impl->store->set(JoinedKey(o.rank), std::vector<uint8_t>{1});
+  } catch (const std::exception& e) {
+    return absl::UnavailableError(absl::StrCat("rank ", o.rank, " of ", o.world_size, ": cannot ",
+                                               o.rank == 0 ? "host" : "reach", " the rendezvous store at ", address,
+                                               " within ", o.timeout_seconds, " s: ", e.what()));
+  }
+  // Wait for every rank's joined key, so that a missing rank is named rather than timed out anonymously.
+  const Clock::time_point deadline = Clock::now() + Millis(o.timeout_seconds);
+  std::vector<int> missing;
+  for (;;) {
+    missing.clear();
+    try {
+      for (int r = 0; r < o.world_size; ++r) {
+        if (!impl->store->check({JoinedKey(r)})) missing.push_back(r);
+      }
+    } catch (const std::exception& e) {
+      return absl::UnavailableError(absl::StrCat("rank ", o.rank, ": lost the rendezvous store at ", address,
+                                                 " while waiting for the other ranks: ", e.what()));
+    }
+    if (missing.empty() || Clock::now() > deadline) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  if (!missing.empty()) {
+    return absl::UnavailableError(absl::StrCat("rendezvous at ", address, ": ", RankList(missing), " of ",
+                                               o.world_size, " did not join within ", o.timeout_seconds, " s"));
+  }
+  try {
+    auto gloo = c10d::ProcessGroupGloo::Options::create(Millis(o.timeout_seconds));
+    gloo->devices.push_back(c10d::ProcessGroupGloo::createDefaultDevice());
+    impl->group = c10::make_intrusive<c10d::ProcessGroupGloo>(impl->store, o.rank, o.world_size, gloo);
+  } catch (const std::exception& e) {
+    return absl::UnavailableError(
+        absl::StrCat("rank ", o.rank, ": cannot connect the Gloo process group (rendezvous ", address, "): ", e.what()));
+  }
+  impl->heartbeat = std::make_unique<Heartbeat>(o);
+  return std::shared_ptr<DataParallelGroup>(new DataParallelGroup(o, std::move(impl)));
+}
+
+absl::Status DataParallelGroup::CollectiveFailed(const std::string& what, const std::string& cause) {
+  const std::string address = absl::StrCat(options_.master_host, ":", options_.master_port);
+  const std::string where = absl::StrCat("data-parallel training, rank ", rank(), " of ", world_size(), ", ", what,
+                                         " (collective ", collectives_, ")");
+  std::vector<int> gone;
+  try {
+    std::vector<int64_t> before(world_size());
+    for (int r = 0; r < world_size(); ++r) before[r] = impl_->store->add(HeartbeatKey(r), 0);
+    std::this_thread::sleep_for(kLivenessWindow);
+    for (int r = 0; r < world_size(); ++r) {
+      if (r != rank() && impl_->store->add(HeartbeatKey(r), 0) == before[r]) gone.push_back(r);
+    }
+  } catch (const std::exception&) {
+    if (!is_root()) {
+      return absl::UnavailableError(absl::StrCat(where, ": rank 0 vanished (its rendezvous store at ", address,
+                                                 " no longer answers): ", cause));
+    }
+  }
+  if (gone.empty()) {
+    return absl::UnavailableError(absl::StrCat(where, " failed although every rank still answers (a rank slower "
+                                               "than the timeout of ", options_.timeout_seconds, " s?): ", cause));
+  }
+  return absl::UnavailableError(absl::StrCat(where, ": ", RankList(gone), " vanished (no heartbeat for ",
+                                             kLivenessWindow.count(), " ms): ", cause));
+}
+
+absl::Status DataParallelGroup::Broadcast(const std::vector<torch::Tensor>& tensors, const std::string& what) {
+  Stopwatch watch;
+  ++collectives_;
+  // One flat buffer per dtype keeps the collective count independent of the parameter count.
+  std::vector<torch::Tensor> floats, others;
+  for (const torch::Tensor& t : tensors) (t.scalar_type() == torch::kFloat32 ? floats : others).push_back(t);
+  try {
+    torch::NoGradGuard no_grad;
+    if (!floats.empty()) {
+      std::vector<torch::Tensor> flat{torch::cat([&] {
+        std::vector<torch::Tensor> views;
+        for (const torch::Tensor& t : floats) views.push_back(t.reshape({-1}));
+        return views;
+      }())};
+      impl_->group->broadcast(flat, c10d::BroadcastOptions{0})->wait();
+      int64_t offset = 0;
+      for (const torch::Tensor& t : floats) {
+        t.copy_(flat[0].narrow(0, offset, t.numel()).view_as(t));
+        offset += t.numel();
+      }
+    }
+    for (const torch::Tensor& t : others) {
+      std::vector<torch::Tensor> one{t.contiguous()};
+      impl_->group->broadcast(one, c10d::BroadcastOptions{0})->wait();
+      if (!one[0].is_same(t)) t.copy_(one[0]);
+    }
+  } catch (const std::exception& e) {
+    communication_seconds_ += watch.Seconds();
+    return CollectiveFailed(what, e.what());
+  }
+  communication_seconds_ += watch.Seconds();
+  return absl::OkStatus();
+}
+
+absl::Status DataParallelGroup::SumInPlace(const std::vector<torch::Tensor>& tensors, const std::string& what) {
+  Stopwatch watch;
+  ++collectives_;
+  struct Bucket {
+    std::vector<torch::Tensor> members;
+    std::vector<torch::Tensor> flat;
+    c10::intrusive_ptr<c10d::Work> work;
+  };
+  std::vector<Bucket> buckets;
+  try {
+    torch::NoGradGuard no_grad;
+    int64_t bytes = 0;
+    for (const torch::Tensor& t : tensors) {
+      if (t.scalar_type() != torch::kFloat32) {
+        return absl::InvalidArgumentError(absl::StrCat(what, ": only float32 tensors are summed"));
+      }
+      const int64_t size = t.numel() * static_cast<int64_t>(sizeof(float));
+      if (buckets.empty() || (bytes + size > bucket_bytes_ && !buckets.back().members.empty())) {
+        buckets.emplace_back();
+        bytes = 0;
+      }
+      buckets.back().members.push_back(t);
+      bytes += size;
+    }
+    for (Bucket& b : buckets) {
+      std::vector<torch::Tensor> views;
+      for (const torch::Tensor& t : b.members) views.push_back(t.reshape({-1}));
+      b.flat = {torch::cat(views)};
+      b.work = impl_->group->allreduce(b.flat, c10d::AllreduceOptions{c10d::ReduceOp::SUM});
+    }
+    for (Bucket& b : buckets) {
+      b.work->wait();
+      int64_t offset = 0;
+      for (const torch::Tensor& t : b.members) {
+        t.copy_(b.flat[0].narrow(0, offset, t.numel()).view_as(t));
+        offset += t.numel();
+      }
+    }
+  } catch (const std::exception& e) {
+    communication_seconds_ += watch.Seconds();
+    return CollectiveFailed(what, e.what());
+  }
+  communication_seconds_ += watch.Seconds();
+  return absl::OkStatus();
+}
+
+absl::Status DataParallelGroup::Barrier(const std::string& what) {
+  Stopwatch watch;
+  ++collectives_;
+  try {
+    impl_->group->barrier()->wait();
+  } catch (const std::exception& e) {
+    communication_seconds_ += watch.Seconds();
+    return CollectiveFailed(what, e.what());
+  }
+  communication_seconds_ += watch.Seconds();
+  return absl::OkStatus();
+}
+
+absl::Status DataParallelGroup::AgreeWithRoot(const std::string& key, const std::string& value,
+                                              const std::string& what) {
+  const std::string store_key = absl::StrCat("meshae/agree/", key);
+  std::string root_value;
+  try {
+    if (is_root()) impl_->store->set(store_key, std::vector<uint8_t>(value.begin(), value.end()));
+    const std::vector<uint8_t> bytes = impl_->store->get(store_key);  // waits for rank 0's set, up to the timeout
+    root_value.assign(bytes.begin(), bytes.end());
+  } catch (const std::exception& e) {
+    return CollectiveFailed(absl::StrCat("agreeing on ", what), e.what());
+  }
+  // Every rank learns who disagrees (a flag per rank, summed), so that all of them stop with the same reason
+  // rather than the agreeing ones timing out on the ones that left.
+  torch::Tensor disagree = torch::zeros({world_size()}, torch::kFloat32);
+  if (root_value != value) disagree[rank()] = 1.0f;
+  MESHAE_RETURN_IF_ERROR(SumInPlace({disagree}, absl::StrCat("agreeing on ", what)));
+  std::vector<int> differing;
+  for (int r = 0; r < world_size(); ++r) {
+    if (disagree[r].item<float>() > 0) differing.push_back(r);
+  }
+  if (!differing.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "data-parallel training: ", RankList(differing), " disagree", differing.size() == 1 ? "s" : "",
+        " with rank 0 on the ", what, " (every rank must be started with the same settings and data)"));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace meshae::distributed
+
+namespace meshae::distributed {
+
+absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Tensor>& parameters,
+                          std::vector<double>& scalars, const std::string& what) {
+  if (group == nullptr) return absl::OkStatus();
+  std::vector<torch::Tensor> tensors;
+  tensors.reserve(parameters.size() + 1);
+  for (const torch::Tensor& p : parameters) {
+    torch::Tensor& grad = const_cast<torch::Tensor&>(p).mutable_grad();
+    if (!grad.defined()) grad = torch::zeros_like(p);
+    tensors.push_back(grad);
+  }
+  torch::Tensor packed = torch::empty({static_cast<int64_t>(scalars.size())}, torch::kFloat64);
+  for (size_t i = 0; i < scalars.size(); ++i) packed[static_cast<int64_t>(i)] = scalars[i];
+  torch::Tensor packed32 = packed.to(torch::kFloat32);
+  if (!scalars.empty()) tensors.push_back(packed32);
+  if (absl::Status s = group->SumInPlace(tensors, what); !s.ok()) return s;
+  for (size_t i = 0; i < scalars.size(); ++i) scalars[i] = packed32[static_cast<int64_t>(i)].item<double>();
+  return absl::OkStatus();
+}
+
+absl::Status BroadcastModule(DataParallelGroup* group, torch::nn::Module& module, const std::string& what) {
+  if (group == nullptr) return absl::OkStatus();
+  std::vector<torch::Tensor> tensors;
+  for (const torch::Tensor& p : module.parameters()) tensors.push_back(p);
+  for (const torch::Tensor& b : module.buffers()) tensors.push_back(b);
+  return group->Broadcast(tensors, what);
+}
+
+}  // namespace meshae::distributed

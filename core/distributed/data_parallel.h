@@ -1,0 +1,83 @@
+// The process group of a data-parallel training (docs/design.md section 14): LibTorch's c10d with its Gloo
+// backend over TCP, started from a TCPStore that rank 0 hosts at the rendezvous address. It offers what the
+// trainers need and nothing else: the same initial weights on every rank (Broadcast), gradients summed across
+// ranks in buckets that are all in flight at once (SumInPlace), barriers, and agreement checks through the store.
+//
+// Failure is the point of this wrapper: every collective has the rendezvous timeout, and a collective that fails
+// (a peer's connection closed, a timeout) asks the store which ranks are still there, so the error names the rank
+// that vanished rather than a socket address. Every method is called by every rank in the same order.
+//
+// LibTorch and c10d stay in data_parallel.cc; this header is for the trainers' .cc files (which have LibTorch).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/distributed/rendezvous.h"
+
+namespace meshae::distributed {
+
+class DataParallelGroup {
+ public:
+  // Blocks until every rank has joined. Unavailable naming the ranks that did not arrive within the timeout (or
+  // the rendezvous address when rank 0's store cannot be reached); InvalidArgument for options with one rank.
+  static absl::StatusOr<std::shared_ptr<DataParallelGroup>> Join(const RendezvousOptions& options);
+  ~DataParallelGroup();
+  DataParallelGroup(const DataParallelGroup&) = delete;
+  DataParallelGroup& operator=(const DataParallelGroup&) = delete;
+
+  int rank() const { return options_.rank; }
+  int world_size() const { return options_.world_size; }
+  bool is_root() const { return options_.rank == 0; }
+  const RendezvousOptions& options() const { return options_; }
+
+  // Rank 0's values into every rank's tensors, in place (one flat buffer per dtype). `what` names the collective
+  // in errors.
+  absl::Status Broadcast(const std::vector<torch::Tensor>& tensors, const std::string& what);
+  // Every rank's tensors summed, in place on every rank. Float32 tensors travel in buckets of at most
+  // `bucket_bytes` (the tensors of a bucket flattened into one buffer), every bucket's all-reduce started before
+  // the first is waited for, so that Gloo's threads pipeline them.
+  absl::Status SumInPlace(const std::vector<torch::Tensor>& tensors, const std::string& what);
+  absl::Status Barrier(const std::string& what);
+  // FailedPrecondition naming both ranks when `value` differs from rank 0's (settings every rank must share).
+  absl::Status AgreeWithRoot(const std::string& key, const std::string& value, const std::string& what);
+
+  int64_t bucket_bytes() const { return bucket_bytes_; }
+  void set_bucket_bytes(int64_t bytes) { bucket_bytes_ = bytes; }
+  // Wall time spent inside collectives so far (the communication share of a step, for benchmarks).
+  double communication_seconds() const { return communication_seconds_; }
+
+ private:
+  struct Impl;
+  DataParallelGroup(RendezvousOptions options, std::unique_ptr<Impl> impl);
+  // The error of a failed collective: which ranks answer through the store, and which do not.
+  absl::Status CollectiveFailed(const std::string& what, const std::string& cause);
+
+  RendezvousOptions options_;
+  std::unique_ptr<Impl> impl_;
+  int64_t bucket_bytes_ = int64_t{25} << 20;  // DDP's default bucket size
+  int64_t collectives_ = 0;                  // every rank counts the same collectives: a shared sequence number
+  double communication_seconds_ = 0;
+};
+
+}  // namespace meshae::distributed
+
+namespace meshae::distributed {
+
+// The gradient exchange of one training step, the same call for every trainer: with a group, every parameter's
+// gradient (zeros where backward left none, so that every rank sends the same buffers) and `scalars` (a step's
+// loss sum, say) are summed across ranks in one SumInPlace; without one (a single process), nothing happens.
+absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Tensor>& parameters,
+                          std::vector<double>& scalars, const std::string& what);
+
+// Rank 0's parameters and buffers into every rank's `module` (the same initial weights everywhere); a no-op
+// without a group.
+absl::Status BroadcastModule(DataParallelGroup* group, torch::nn::Module& module, const std::string& what);
+
+}  // namespace meshae::distributed

@@ -1,0 +1,205 @@
+// The c10d/Gloo group on loopback: sums and broadcasts agree across ranks (also over several buckets), settings
+// that differ from rank 0's are refused, a rank that never joins is named, and a rank that dies mid-training makes
+// the other exit non-zero within the timeout with a message naming it (real processes, tests/core/distributed/
+// rank_process.cc).
+#include "core/distributed/data_parallel.h"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <functional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/common/timer.h"
+#include "tests/testing/free_port.h"
+
+namespace meshae::distributed {
+namespace {
+
+using ::testing::HasSubstr;
+
+int FreePort() { return testing::FreeLoopbackPort(); }
+
+RendezvousOptions Loopback(int rank, int world, int port, double timeout = 20) {
+  RendezvousOptions o;
+  o.rank = rank;
+  o.world_size = world;
+  o.master_port = port;
+  o.timeout_seconds = timeout;
+  return o;
+}
+
+// Runs `body(group)` on `world` ranks, one thread each, and returns each rank's status.
+std::vector<absl::Status> OnRanks(int world, const std::function<absl::Status(DataParallelGroup&)>& body) {
+  const int port = FreePort();
+  std::vector<absl::Status> results(world);
+  std::vector<std::thread> threads;
+  for (int r = 0; r < world; ++r) {
+    threads.emplace_back([&, r] {
+      absl::StatusOr<std::shared_ptr<DataParallelGroup>> group = DataParallelGroup::Join(Loopback(r, world, port));
+      results[r] = group.ok() ? body(**group) : group.status();
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  return results;
+}
+
+TEST(DataParallelTest, SumsAndBroadcastsAgreeAcrossRanksOverSeveralBuckets) {
+  std::vector<std::vector<float>> sums(2), broadcast(2);
+  const std::vector<absl::Status> results = OnRanks(2, [&](DataParallelGroup& g) -> absl::Status {
+    g.set_bucket_bytes(64);  // 16 floats: the three tensors below travel in three buckets
+    torch::Tensor a = torch::full({10}, static_cast<float>(g.rank() + 1));
+    torch::Tensor b = torch::arange(12, torch::kFloat32).reshape({3, 4}) * (g.rank() + 1);
+    torch::Tensor c = torch::full({20}, g.rank() == 0 ? 0.5f : 0.25f);
+    if (absl::Status s = g.SumInPlace({a, b, c}, "sum"); !s.ok()) return s;
+    sums[g.rank()] = {a[0].item<float>(), b[2][3].item<float>(), c[19].item<float>()};
+    torch::Tensor w = torch::full({5}, static_cast<float>(10 * (g.rank() + 1)));
+    torch::Tensor i = torch::full({2}, g.rank() + 7, torch::kInt64);
+    if (absl::Status s = g.Broadcast({w, i}, "broadcast"); !s.ok()) return s;
+    broadcast[g.rank()] = {w[4].item<float>(), static_cast<float>(i[1].item<int64_t>())};
+    return g.Barrier("end");
+  });
+  for (const absl::Status& s : results) ASSERT_TRUE(s.ok()) << s;
+  for (int r = 0; r < 2; ++r) {
+    EXPECT_FLOAT_EQ(sums[r][0], 3.0f);
+    EXPECT_FLOAT_EQ(sums[r][1], 11.0f * 3);
+    EXPECT_FLOAT_EQ(sums[r][2], 0.75f);
+    EXPECT_FLOAT_EQ(broadcast[r][0], 10.0f);
+    EXPECT_FLOAT_EQ(broadcast[r][1], 7.0f);
+  }
+}
+
+TEST(DataParallelTest, SumGradientsFillsMissingGradientsAndCarriesScalars) {
+  std::vector<double> loss_sums(2);
+  std::vector<float> grads(2);
+  const std::vector<absl::Status> results = OnRanks(2, [&](DataParallelGroup& g) -> absl::Status {
+    torch::Tensor p = torch::zeros({3}, torch::requires_grad());
+    if (g.rank() == 0) (p.sum() * 2).backward();  // rank 1 had no example this step: no gradient at all
+    std::vector<double> scalars{g.rank() == 0 ? 1.5 : 0.0};
+    if (absl::Status s = SumGradients(&g, {p}, scalars, "gradients"); !s.ok()) return s;
+    loss_sums[g.rank()] = scalars[0];
+    grads[g.rank()] = p.grad()[1].item<float>();
+    return absl::OkStatus();
+  });
+  for (const absl::Status& s : results) ASSERT_TRUE(s.ok()) << s;
+  EXPECT_DOUBLE_EQ(loss_sums[0], 1.5);
+  EXPECT_DOUBLE_EQ(loss_sums[1], 1.5);
+  EXPECT_FLOAT_EQ(grads[0], 2.0f);
+  EXPECT_FLOAT_EQ(grads[1], 2.0f);
+}
+
+// A small network trained 20 Adam steps on each rank's own data: the broadcast gives every rank rank 0's initial
+// weights, the summed gradients keep them identical bit for bit.
+TEST(DataParallelTest, RanksThatSumGradientsKeepIdenticalWeights) {
+  std::vector<std::vector<torch::Tensor>> weights(2);
+  const std::vector<absl::Status> results = OnRanks(2, [&](DataParallelGroup& g) -> absl::Status {
+    torch::manual_seed(0);  // every thread draws from the global generator: only the broadcast makes them equal
+    torch::nn::Sequential net(torch::nn::Linear(4, 16), torch::nn::Tanh(), torch::nn::Linear(16, 1));
+    for (torch::Tensor p : net->parameters()) {
+      torch::NoGradGuard no_grad;
+      p.add_(static_cast<double>(g.rank()));  // rank 1 starts elsewhere
+    }
+    if (absl::Status s = BroadcastModule(&g, *net, "initial weights"); !s.ok()) return s;
+    torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(1e-2));
+    const torch::Tensor x = torch::linspace(-1, 1, 32).reshape({8, 4}) * (g.rank() + 1);
+    for (int step = 0; step < 20; ++step) {
+      adam.zero_grad();
+      net->forward(x).pow(2).mean().backward();
+      std::vector<double> scalars;
+      if (absl::Status s = SumGradients(&g, net->parameters(), scalars, "step"); !s.ok()) return s;
+      adam.step();
+    }
+    for (const torch::Tensor& p : net->parameters()) weights[g.rank()].push_back(p.detach().clone());
+    return absl::OkStatus();
+  });
+  for (const absl::Status& s : results) ASSERT_TRUE(s.ok()) << s;
+  ASSERT_EQ(weights[0].size(), weights[1].size());
+  for (size_t i = 0; i < weights[0].size(); ++i) EXPECT_TRUE(torch::equal(weights[0][i], weights[1][i])) << i;
+}
+
+TEST(DataParallelTest, SettingsThatDifferFromRankZerosAreRefused) {
+  const std::vector<absl::Status> results = OnRanks(2, [&](DataParallelGroup& g) {
+    return g.AgreeWithRoot("k", g.rank() == 0 ? "epochs 150" : "epochs 100", "training options");
+  });
+  for (const absl::Status& s : results) {  // every rank stops with the reason, none times out on the others
+    EXPECT_TRUE(absl::IsFailedPrecondition(s)) << s;
+    EXPECT_THAT(s.message(), HasSubstr("rank 1 disagrees with rank 0 on the training options"));
+  }
+}
+
+TEST(DataParallelTest, AgreeingRanksGoOn) {
+  const std::vector<absl::Status> results =
+      OnRanks(3, [&](DataParallelGroup& g) { return g.AgreeWithRoot("k", "same", "training options"); });
+  for (const absl::Status& s : results) EXPECT_TRUE(s.ok()) << s;
+}
+
+TEST(DataParallelTest, RankThatNeverJoinsIsNamed) {
+  Stopwatch watch;
+  absl::StatusOr<std::shared_ptr<DataParallelGroup>> group = DataParallelGroup::Join(Loopback(0, 3, FreePort(), 1.5));
+  EXPECT_TRUE(absl::IsUnavailable(group.status())) << group.status();
+  EXPECT_THAT(group.status().message(), HasSubstr("ranks 1, 2 of 3 did not join within 1.5 s"));
+  EXPECT_LT(watch.Seconds(), 10);
+}
+
+TEST(DataParallelTest, OneRankIsNotAGroup) {
+  EXPECT_TRUE(absl::IsInvalidArgument(DataParallelGroup::Join(Loopback(0, 1, FreePort())).status()));
+}
+
+// Runs `command` in a shell; its combined output and exit status.
+struct Finished {
+  std::string output;
+  int exit_code = -1;
+};
+Finished RunShell(const std::string& command) {
+  Finished f;
+  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
+  if (pipe == nullptr) return f;
+  char buffer[4096];
+  size_t n;
+  while ((n = fread(buffer, 1, sizeof(buffer), pipe)) > 0) f.output.append(buffer, n);
+  const int status = pclose(pipe);
+  f.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return f;
+}
+
+TEST(DataParallelTest, KilledRankFailsTheOtherWithinTheTimeoutNamingIt) {
+  const int port = FreePort();
+  const double timeout = 10;
+  const std::string base = std::string(MESHAE_RANK_PROCESS) + " ";
+  Finished survivor, victim;
+  Stopwatch watch;
+  std::thread rank1([&] {
+    victim = RunShell(base + "1 2 " + std::to_string(port) + " 10 1000 3");
+  });
+  survivor = RunShell(base + "0 2 " + std::to_string(port) + " 10 1000");
+  const double seconds = watch.Seconds();
+  rank1.join();
+  EXPECT_EQ(victim.exit_code, 9) << victim.output;
+  EXPECT_EQ(survivor.exit_code, 2) << survivor.output;
+  EXPECT_THAT(survivor.output, HasSubstr("step 3 sum 2"));
+  EXPECT_THAT(survivor.output, HasSubstr("rank 1 vanished"));
+  EXPECT_THAT(survivor.output, HasSubstr("rank 0 of 2"));
+  EXPECT_LT(seconds, timeout + 10) << survivor.output;
+}
+
+TEST(DataParallelTest, KilledRankZeroIsNamedByTheOthers) {
+  const int port = FreePort();
+  const std::string base = std::string(MESHAE_RANK_PROCESS) + " ";
+  Finished victim;
+  std::thread rank0([&] { victim = RunShell(base + "0 2 " + std::to_string(port) + " 10 1000 3"); });
+  const Finished survivor = RunShell(base + "1 2 " + std::to_string(port) + " 10 1000");
+  rank0.join();
+  EXPECT_EQ(victim.exit_code, 9) << victim.output;
+  EXPECT_EQ(survivor.exit_code, 2) << survivor.output;
+  EXPECT_THAT(survivor.output, HasSubstr("rank 0 vanished"));
+}
+
+}  // namespace
+}  // namespace meshae::distributed
