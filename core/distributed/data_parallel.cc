@@ -7,6 +7,11 @@
 #include <condition_variable>
 #include <mutex>
 #include <thread>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include <unistd.h>
 
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
@@ -56,7 +61,7 @@ class Heartbeat {
       stop_ = true;
     }
     wake_.notify_all();
-    thread_.join();
+    thread_.join();  // at most one store call (bounded by the timeout) away
   }
 
  private:
@@ -67,14 +72,14 @@ class Heartbeat {
     } catch (const std::exception&) {
       return;  // the collectives will fail and say why
     }
-    std::unique_lock<std::mutex> lock(mutex_);
-    while (!stop_) {
+    for (;;) {
       try {
-        store->add(HeartbeatKey(o.rank), 1);
+        store->add(HeartbeatKey(o.rank), 1);  // not under the mutex: a stalled store must not stall the destructor
       } catch (const std::exception&) {
         return;  // the store (rank 0) is gone
       }
-      wake_.wait_for(lock, kHeartbeatInterval, [this] { return stop_; });
+      std::unique_lock<std::mutex> lock(mutex_);
+      if (wake_.wait_for(lock, kHeartbeatInterval, [this] { return stop_; })) return;
     }
   }
 
@@ -135,7 +140,11 @@ absl::StatusOr<std::shared_ptr<DataParallelGroup>> DataParallelGroup::Join(const
   }
   try {
     auto gloo = c10d::ProcessGroupGloo::Options::create(Millis(o.timeout_seconds));
-    gloo->devices.push_back(c10d::ProcessGroupGloo::createDefaultDevice());
+    // The interface as PyTorch's launchers name it (GLOO_SOCKET_IFNAME); else the address the hostname resolves to.
+    const char* interface = std::getenv("GLOO_SOCKET_IFNAME");
+    gloo->devices.push_back(interface != nullptr && *interface != '\0'
+                                ? c10d::ProcessGroupGloo::createDeviceForInterface(interface)
+                                : c10d::ProcessGroupGloo::createDefaultDevice());
     impl->group = c10::make_intrusive<c10d::ProcessGroupGloo>(impl->store, o.rank, o.world_size, gloo);
   } catch (const std::exception& e) {
     return absl::UnavailableError(
@@ -151,6 +160,7 @@ absl::Status DataParallelGroup::CollectiveFailed(const std::string& what, const 
                                          " (collective ", collectives_, ")");
   std::vector<int> gone;
   try {
+    impl_->store->setTimeout(std::chrono::seconds(5));  // the probe must not add another full timeout
     std::vector<int64_t> before(world_size());
     for (int r = 0; r < world_size(); ++r) before[r] = impl_->store->add(HeartbeatKey(r), 0);
     std::this_thread::sleep_for(kLivenessWindow);
@@ -163,9 +173,12 @@ absl::Status DataParallelGroup::CollectiveFailed(const std::string& what, const 
                                                  " no longer answers): ", cause));
     }
   }
+  const std::string recorded = RecordedFailures();
+  if (!recorded.empty()) return absl::AbortedError(absl::StrCat(where, ": ", recorded));
   if (gone.empty()) {
     return absl::UnavailableError(absl::StrCat(where, " failed although every rank still answers (a rank slower "
-                                               "than the timeout of ", options_.timeout_seconds, " s?): ", cause));
+                                               "than the timeout of ", options_.timeout_seconds, " s, or ranks "
+                                               "started with different networks?): ", cause));
   }
   return absl::UnavailableError(absl::StrCat(where, ": ", RankList(gone), " vanished (no heartbeat for ",
                                              kLivenessWindow.count(), " ms): ", cause));
@@ -292,13 +305,63 @@ absl::Status DataParallelGroup::AgreeWithRoot(const std::string& key, const std:
   return absl::OkStatus();
 }
 
+void DataParallelGroup::RecordFailure(const absl::Status& status) {
+  try {
+    const std::string text = status.ToString().substr(0, 2000);
+    impl_->store->set(absl::StrCat("meshae/error/", rank()), std::vector<uint8_t>(text.begin(), text.end()));
+  } catch (const std::exception&) {
+    // the store is gone: the others will say so
+  }
+}
+
+std::string DataParallelGroup::RecordedFailures() {
+  std::string out;
+  try {
+    for (int r = 0; r < world_size(); ++r) {
+      const std::string key = absl::StrCat("meshae/error/", r);
+      if (r == rank() || !impl_->store->check({key})) continue;
+      const std::vector<uint8_t> bytes = impl_->store->get(key);
+      absl::StrAppend(&out, out.empty() ? "" : "; ", "rank ", r, " failed: ", std::string(bytes.begin(), bytes.end()));
+    }
+  } catch (const std::exception&) {
+  }
+  return out;
+}
+
+absl::StatusOr<std::string> DataParallelGroup::ShareFromRoot(const std::string& key,
+                                                             const absl::StatusOr<std::string>& bytes,
+                                                             const std::string& what) {
+  const std::string store_key = absl::StrCat("meshae/share/", key);
+  std::vector<uint8_t> value;
+  try {
+    if (is_root()) {
+      // One marker byte: 'v' value follows, 'e' an error message follows.
+      const std::string payload = bytes.ok() ? "v" + *bytes : "e" + bytes.status().ToString();
+      impl_->store->set(store_key, std::vector<uint8_t>(payload.begin(), payload.end()));
+    }
+    value = impl_->store->get(store_key);  // waits for rank 0's set, up to the timeout
+  } catch (const std::exception& e) {
+    return CollectiveFailed(absl::StrCat("sharing ", what), e.what());
+  }
+  MESHAE_RETURN_IF_ERROR(Barrier(absl::StrCat("sharing ", what)));  // every rank has it: rank 0 may go on
+  if (value.empty()) return absl::InternalError(absl::StrCat("sharing ", what, ": empty value"));
+  std::string payload(value.begin() + 1, value.end());
+  if (value.front() == 'e') {
+    if (is_root()) return bytes.status();
+    return absl::FailedPreconditionError(absl::StrCat("rank 0 could not provide the ", what, ": ", payload));
+  }
+  return payload;
+}
+
 }  // namespace meshae::distributed
 
 namespace meshae::distributed {
 
 absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Tensor>& parameters,
-                          std::vector<double>& scalars, const std::string& what) {
-  if (group == nullptr) return absl::OkStatus();
+                          std::vector<double>& scalars, const absl::Status& local, const std::string& what) {
+  if (group == nullptr) return local;
+  if (!local.ok()) group->RecordFailure(local);
+  scalars.push_back(local.ok() ? 0.0 : 1.0);  // how many ranks failed this step
   std::vector<torch::Tensor> tensors;
   tensors.reserve(parameters.size() + 1);
   for (const torch::Tensor& p : parameters) {
@@ -312,7 +375,61 @@ absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Ten
   if (!scalars.empty()) tensors.push_back(packed32);
   if (absl::Status s = group->SumInPlace(tensors, what); !s.ok()) return s;
   for (size_t i = 0; i < scalars.size(); ++i) scalars[i] = packed32[static_cast<int64_t>(i)].item<double>();
+  const double failed = scalars.back();
+  scalars.pop_back();
+  if (failed > 0) {
+    if (!local.ok()) return local;
+    return absl::AbortedError(absl::StrCat("data-parallel training, ", what, ": ", group->RecordedFailures()));
+  }
   return absl::OkStatus();
+}
+
+absl::Status AllRanksOk(DataParallelGroup* group, const absl::Status& local, const std::string& what) {
+  if (group == nullptr) return local;
+  if (!local.ok()) group->RecordFailure(local);
+  torch::Tensor failed = torch::full({1}, local.ok() ? 0.0f : 1.0f);
+  MESHAE_RETURN_IF_ERROR(group->SumInPlace({failed}, what));
+  if (failed[0].item<float>() == 0) return absl::OkStatus();
+  if (!local.ok()) return local;
+  return absl::AbortedError(absl::StrCat("data-parallel training, ", what, ": ", group->RecordedFailures()));
+}
+
+absl::StatusOr<std::string> ShareCheckpoint(DataParallelGroup* group, const std::string& dir, const std::string& file) {
+  if (group == nullptr) return dir;
+  absl::StatusOr<std::string> bytes = std::string();
+  if (group->is_root()) {
+    const std::filesystem::path path = std::filesystem::path(dir) / file;
+    std::error_code ec;
+    if (std::filesystem::exists(path, ec)) {
+      std::ifstream in(path, std::ios::binary);
+      std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+      if (!in.good() && !in.eof()) {
+        bytes = absl::InternalError(absl::StrCat("cannot read ", path.string()));
+      } else {
+        bytes = "c" + content;  // 'c': a checkpoint follows; an empty string: none
+      }
+    }
+  }
+  MESHAE_ASSIGN_OR_RETURN(const std::string shared, group->ShareFromRoot("checkpoint:" + dir, bytes, "checkpoint"));
+  if (group->is_root()) return dir;
+  std::error_code ec;
+  const std::filesystem::path private_dir = std::filesystem::temp_directory_path(ec) /
+                                            absl::StrCat("meshae-rank", group->rank(), "-", ::getpid(), "-checkpoint");
+  std::filesystem::remove_all(private_dir, ec);
+  std::filesystem::create_directories(private_dir, ec);
+  if (ec) return absl::InternalError(absl::StrCat("cannot create ", private_dir.string(), ": ", ec.message()));
+  if (!shared.empty()) {
+    std::ofstream out(private_dir / file, std::ios::binary);
+    out.write(shared.data() + 1, static_cast<std::streamsize>(shared.size() - 1));
+    if (!out.good()) return absl::InternalError(absl::StrCat("cannot write ", (private_dir / file).string()));
+  }
+  return private_dir.string();
+}
+
+void RemoveSharedCheckpoint(const std::string& loaded_from, const std::string& dir) {
+  if (loaded_from == dir) return;
+  std::error_code ec;
+  std::filesystem::remove_all(loaded_from, ec);
 }
 
 absl::Status BroadcastModule(DataParallelGroup* group, torch::nn::Module& module, const std::string& what) {

@@ -45,8 +45,17 @@ class DataParallelGroup {
   // the first is waited for, so that Gloo's threads pipeline them.
   absl::Status SumInPlace(const std::vector<torch::Tensor>& tensors, const std::string& what);
   absl::Status Barrier(const std::string& what);
-  // FailedPrecondition naming both ranks when `value` differs from rank 0's (settings every rank must share).
+  // FailedPrecondition naming the ranks whose `value` differs from rank 0's (settings every rank must share), on
+  // every rank.
   absl::Status AgreeWithRoot(const std::string& key, const std::string& value, const std::string& what);
+  // Rank 0's `bytes` on every rank (through the store; the other ranks' argument is ignored). When rank 0 passes
+  // an error instead, every other rank gets FailedPrecondition quoting it.
+  absl::StatusOr<std::string> ShareFromRoot(const std::string& key, const absl::StatusOr<std::string>& bytes,
+                                            const std::string& what);
+  // Records this rank's failure where the others can read it, so that their error names it and its cause.
+  void RecordFailure(const absl::Status& status);
+  // The failures other ranks recorded ("rank 2: <message>; ..."), empty when none.
+  std::string RecordedFailures();
 
   int64_t bucket_bytes() const { return bucket_bytes_; }
   void set_bucket_bytes(int64_t bytes) { bucket_bytes_ = bytes; }
@@ -71,10 +80,23 @@ class DataParallelGroup {
 namespace meshae::distributed {
 
 // The gradient exchange of one training step, the same call for every trainer: with a group, every parameter's
-// gradient (zeros where backward left none, so that every rank sends the same buffers) and `scalars` (a step's
-// loss sum, say) are summed across ranks in one SumInPlace; without one (a single process), nothing happens.
+// gradient (zeros where backward left none, so that every rank sends the same buffers), `scalars` (a step's loss
+// sum, say) and whether this rank's step failed (`local`) are summed across ranks in one SumInPlace. When any rank
+// failed, every rank returns an error: its own, or Aborted naming the failed ranks and their causes. Without a
+// group (a single process) it returns `local`.
 absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Tensor>& parameters,
-                          std::vector<double>& scalars, const std::string& what);
+                          std::vector<double>& scalars, const absl::Status& local, const std::string& what);
+
+// Every rank's status of a local stage (a checkpoint write, say): OK when all are; otherwise this rank's error, or
+// Aborted naming the ranks that failed and why. Without a group: `local`.
+absl::Status AllRanksOk(DataParallelGroup* group, const absl::Status& local, const std::string& what);
+
+// The checkpoint a resumed run starts from, the same on every rank: rank 0 reads `<dir>/<file>` (which need not
+// exist: then every rank starts afresh) and sends its bytes to the others, which write them into a private
+// temporary directory. Returns the directory to load from (`dir` itself on rank 0 and without a group); the
+// caller removes it afterwards when it differs from `dir` (RemoveSharedCheckpoint).
+absl::StatusOr<std::string> ShareCheckpoint(DataParallelGroup* group, const std::string& dir, const std::string& file);
+void RemoveSharedCheckpoint(const std::string& loaded_from, const std::string& dir);
 
 // Rank 0's parameters and buffers into every rank's `module` (the same initial weights everywhere); a no-op
 // without a group.

@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
 #include "core/distributed/data_parallel.h"
@@ -176,27 +177,38 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
   report.world_size = world;
   report.items_per_step = static_cast<int64_t>(options.batch_size) * world;
   int start_epoch = 1;
-  if (!options.checkpoint_dir.empty()) {
+  if (writes_checkpoints) {
     std::error_code ec;
     std::filesystem::create_directories(options.checkpoint_dir, ec);
     if (ec) return absl::InternalError(absl::StrCat("cannot create ", options.checkpoint_dir, ": ", ec.message()));
-    if (options.resume) {
-      MESHAE_ASSIGN_OR_RETURN(const int done,
-                              nn::LoadTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, average.get()));
-      report.resumed_from_epoch = done;
-      start_epoch = done + 1;
-      if (done > 0) spdlog::info("training: resumed after epoch {} from {}", done, options.checkpoint_dir);
-    }
   }
   if (group != nullptr) {
-    // Every rank must train the same examples the same way, from the same point, with the same weights.
-    std::string fingerprint = absl::StrCat(examples.size(), " examples, batch ", options.batch_size, ", epochs ",
-                                           options.epochs, ", seed ", options.seed, ", lr ", options.learning_rate);
+    // Every rank must train the same examples the same way with the same network.
+    std::string fingerprint = absl::StrCat(
+        examples.size(), " examples; batch ", options.batch_size, ", epochs ", options.epochs, ", seed ", options.seed,
+        ", lr ", options.learning_rate, " x ", options.lr_gamma, " every ", options.lr_step_epochs, ", betas ",
+        options.beta1, " ", options.beta2, ", distance ", options.distance_loss_weight, " ",
+        nn::DistanceLossFormName(options.distance_loss_form), " ", nn::LossReductionName(options.loss_reduction), " ",
+        options.distance_loss_max_vertices, ", augment ", options.augment_rotation_axis, " ", options.augment_scale,
+        ", average ", options.weight_average_decay, ", precision ",
+        std::string(nn::MatmulPrecisionName(options.matmul_precision)), "; network");
+    for (const auto& p : network->named_parameters()) absl::StrAppend(&fingerprint, " ", p.key(), "[", absl::StrJoin(p.value().sizes(), "x"), "]");
+    absl::StrAppend(&fingerprint, "; examples");
     for (const AutoencoderExample& e : examples) absl::StrAppend(&fingerprint, " ", e.name);
     MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("autoencoder-training", fingerprint, "training examples and options"));
-    MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("autoencoder-resumed-epoch", std::to_string(start_epoch - 1),
-                                                "checkpoint (the epoch it resumes after; the checkpoint directory "
-                                                "must be shared by every rank)"));
+  }
+  if (options.resume) {
+    // Every rank resumes from rank 0's checkpoint (sent to the others), so weights, Adam state and average agree.
+    MESHAE_ASSIGN_OR_RETURN(const std::string load_dir,
+                            distributed::ShareCheckpoint(group, options.checkpoint_dir, nn::kCheckpointFileName));
+    absl::StatusOr<int> done = nn::LoadTrainingCheckpoint(load_dir, *network, optimizer, average.get());
+    distributed::RemoveSharedCheckpoint(load_dir, options.checkpoint_dir);
+    MESHAE_RETURN_IF_ERROR(distributed::AllRanksOk(group, done.status(), "loading the checkpoint"));
+    report.resumed_from_epoch = *done;
+    start_epoch = *done + 1;
+    if (*done > 0) spdlog::info("training: resumed after epoch {} from {}", *done, options.checkpoint_dir);
+  }
+  if (group != nullptr) {
     MESHAE_RETURN_IF_ERROR(distributed::BroadcastModule(group, *network, "broadcasting the initial weights"));
     if (average && start_epoch == 1) average->Reset();  // a fresh average starts from the broadcast weights
   }
@@ -226,6 +238,7 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
           distributed::ShardOfStep(static_cast<int64_t>(data.size()), options.batch_size, world, rank, step);
       std::string last_example;
       std::vector<double> loss_sum{0.0};
+      absl::Status step_status;
       try {
         optimizer.zero_grad();
         for (int64_t position = shard.begin; position < shard.end; ++position) {
@@ -256,10 +269,11 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
           loss_sum[0] += loss.item<double>();
         }
       } catch (const c10::Error& e) {
-        stopped = absl::InternalError(absl::StrCat("training step on ", last_example, ": ", e.what_without_backtrace()));
-        break;
+        step_status =
+            absl::InternalError(absl::StrCat("training step on ", last_example, ": ", e.what_without_backtrace()));
       }
-      if (absl::Status s = distributed::SumGradients(group, parameters, loss_sum,
+      // Every rank joins the sum even after a failed step, so that all of them stop with its reason.
+      if (absl::Status s = distributed::SumGradients(group, parameters, loss_sum, step_status,
                                                      absl::StrCat("gradient sum of epoch ", epoch, " step ", step + 1));
           !s.ok()) {
         stopped = s;
@@ -282,8 +296,11 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
     }
     if (!stopped.ok()) break;
     loop.EndEpoch(report);
-    if (writes_checkpoints && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
-      stopped = nn::SaveTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, average.get(), epoch);
+    if (!options.checkpoint_dir.empty() && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
+      const absl::Status saved =
+          writes_checkpoints ? nn::SaveTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, average.get(), epoch)
+                             : absl::OkStatus();
+      stopped = distributed::AllRanksOk(group, saved, absl::StrCat("the checkpoint of epoch ", epoch));
     }
   }
   if (group != nullptr) report.communication_seconds = group->communication_seconds() - communication_before;

@@ -87,8 +87,8 @@ struct AutoencoderTrainingOptions {
   int batch_size = 1;
   // Data-parallel training (docs/design.md section 14): null trains in this process alone. With a group, every
   // rank gets the same examples and options, trains its share of every step (core/distributed/step_shard.h) and
-  // averages gradients with the others; only rank 0 writes checkpoints. A run of W ranks with batch b follows
-  // the same trajectory as one process with batch W x b.
+  // averages gradients with the others; only rank 0 writes checkpoints (and sends them to the others on resume).
+  // A run of W ranks with batch b follows the same trajectory as one process with batch W x b.
   std::shared_ptr<distributed::DataParallelGroup> parallel;
 };
 

@@ -9,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
 #include "core/distributed/data_parallel.h"
@@ -125,27 +126,34 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
   report.world_size = world;
   report.items_per_step = static_cast<int64_t>(options.groups_per_step) * world;
   int start_epoch = 1;
-  if (!options.checkpoint_dir.empty()) {
+  if (!options.checkpoint_dir.empty() && rank == 0) {
     std::error_code ec;
     std::filesystem::create_directories(options.checkpoint_dir, ec);
     if (ec) return absl::InternalError(absl::StrCat("cannot create ", options.checkpoint_dir, ": ", ec.message()));
-    if (options.resume) {
-      MESHAE_ASSIGN_OR_RETURN(const int done,
-                              nn::LoadTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, nullptr));
-      report.resumed_from_epoch = done;
-      start_epoch = done + 1;
-      if (done > 0) spdlog::info("matcher training: resumed after epoch {} from {}", done, options.checkpoint_dir);
-    }
   }
   if (group != nullptr) {
-    std::string fingerprint = absl::StrCat(shapes.size(), " shapes, groups ", options.groups_per_step, " of ",
-                                           options.shapes_per_step, ", epochs ", options.epochs, ", seed ",
-                                           options.seed, ", lr ", options.learning_rate);
+    std::string fingerprint = absl::StrCat(
+        shapes.size(), " shapes; groups ", options.groups_per_step, " of ", options.shapes_per_step, ", epochs ",
+        options.epochs, ", seed ", options.seed, ", lr ", options.learning_rate, " x ", options.lr_gamma, " every ",
+        options.lr_step_epochs, ", clip ", options.gradient_clip, ", coupling ", options.loss.coupling_weight, " ",
+        options.loss.coupling_vertices, ", augment ", options.augment_rotation_axis, ", precision ",
+        std::string(nn::MatmulPrecisionName(options.matmul_precision)), "; network");
+    for (const auto& p : network->named_parameters()) absl::StrAppend(&fingerprint, " ", p.key(), "[", absl::StrJoin(p.value().sizes(), "x"), "]");
+    absl::StrAppend(&fingerprint, "; shapes");
     for (const MatcherTrainingShape& s : shapes) absl::StrAppend(&fingerprint, " ", s.name);
     MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("matcher-training", fingerprint, "matcher training shapes and options"));
-    MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("matcher-resumed-epoch", std::to_string(start_epoch - 1),
-                                                "matcher checkpoint (the epoch it resumes after; the checkpoint "
-                                                "directory must be shared by every rank)"));
+  }
+  if (options.resume) {
+    MESHAE_ASSIGN_OR_RETURN(const std::string load_dir,
+                            distributed::ShareCheckpoint(group, options.checkpoint_dir, nn::kCheckpointFileName));
+    absl::StatusOr<int> done = nn::LoadTrainingCheckpoint(load_dir, *network, optimizer, nullptr);
+    distributed::RemoveSharedCheckpoint(load_dir, options.checkpoint_dir);
+    MESHAE_RETURN_IF_ERROR(distributed::AllRanksOk(group, done.status(), "loading the matcher checkpoint"));
+    report.resumed_from_epoch = *done;
+    start_epoch = *done + 1;
+    if (*done > 0) spdlog::info("matcher training: resumed after epoch {} from {}", *done, options.checkpoint_dir);
+  }
+  if (group != nullptr) {
     MESHAE_RETURN_IF_ERROR(distributed::BroadcastModule(group, *network, "broadcasting the matcher's initial weights"));
   }
   const double communication_before = group != nullptr ? group->communication_seconds() : 0;
@@ -176,9 +184,11 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
       const distributed::StepShard shard =
           distributed::ShardOfStep(groups_per_epoch, options.groups_per_step, world, rank, step);
       std::vector<double> loss_sum{0.0};
+      absl::Status step_status;
+      int64_t position = shard.begin;
       try {
         optimizer.zero_grad();
-        for (int64_t position = shard.begin; position < shard.end; ++position) {
+        for (; position < shard.end; ++position) {
           const std::vector<int>& members_of_group = groups[position];
           const uint64_t item_seed = distributed::ItemSeed(options.seed, epoch, position);
           torch::manual_seed(item_seed);  // dropout
@@ -203,12 +213,15 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
           loss_sum[0] += loss.item<double>();
         }
       } catch (const c10::Error& e) {
-        stopped = absl::InternalError(absl::StrCat("matcher training step ", step + 1, " of epoch ", epoch, ": ",
-                                                   e.what_without_backtrace()));
-        break;
+        const std::string on = position < shard.end ? absl::StrCat(shapes[groups[position].front()].name, " and ",
+                                                                    groups[position].size() - 1, " more")
+                                                    : "an empty step";
+        step_status =
+            absl::InternalError(absl::StrCat("matcher training step on ", on, ": ", e.what_without_backtrace()));
       }
-      if (absl::Status s = distributed::SumGradients(
-              group, parameters, loss_sum, absl::StrCat("matcher gradient sum of epoch ", epoch, " step ", step + 1));
+      if (absl::Status s = distributed::SumGradients(group, parameters, loss_sum, step_status,
+                                                     absl::StrCat("matcher gradient sum of epoch ", epoch, " step ",
+                                                                  step + 1));
           !s.ok()) {
         stopped = s;
         break;
@@ -230,9 +243,11 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
     }
     if (!stopped.ok()) break;
     loop.EndEpoch(report);
-    if (!options.checkpoint_dir.empty() && rank == 0 &&
-        (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
-      stopped = nn::SaveTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, nullptr, epoch);
+    if (!options.checkpoint_dir.empty() && (epoch % options.checkpoint_every == 0 || epoch == options.epochs)) {
+      const absl::Status saved =
+          rank == 0 ? nn::SaveTrainingCheckpoint(options.checkpoint_dir, *network, optimizer, nullptr, epoch)
+                    : absl::OkStatus();
+      stopped = distributed::AllRanksOk(group, saved, absl::StrCat("the matcher checkpoint of epoch ", epoch));
     }
   }
   if (group != nullptr) report.communication_seconds = group->communication_seconds() - communication_before;

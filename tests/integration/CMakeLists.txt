@@ -39,7 +39,7 @@ add_custom_command(
 add_custom_target(integration_stubs ALL DEPENDS ${stubs})
 
 foreach(script test_cli_flow test_bad_requests test_python_client test_concurrency test_store_reload test_tls
-               test_autoencoder test_long_work test_unsupervised)
+               test_autoencoder test_long_work test_unsupervised test_distributed_training)
   add_test(NAME integration.${script}
            COMMAND ${MESHAE_INTEGRATION_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/${script}.py)
   set_tests_properties(integration.${script} PROPERTIES

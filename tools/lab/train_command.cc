@@ -11,8 +11,8 @@
 //
 // Data-parallel (docs/design.md section 14): start one process per rank with --world-size N --rank R --master
 // HOST:PORT (or the launchers' WORLD_SIZE, RANK, MASTER_ADDR, MASTER_PORT); each trains its share of every step
-// (--batch examples on each rank) and rank 0 writes the checkpoints and the model. The checkpoint directory must
-// be shared by the ranks for --resume.
+// (--batch examples on each rank) and rank 0 writes the checkpoints and the model (and, with --resume, sends its
+// checkpoint to the others).
 //
 // Training state lives next to the output: MODEL_DIR.checkpoints/ (a checkpoint every N epochs; --resume
 // continues from it) and MODEL_DIR.operators/ (the operator cache's disk tier: every training mesh is

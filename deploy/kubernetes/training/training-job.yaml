@@ -6,11 +6,14 @@
 # (meshae-train-0.meshae-train). meshae reads the same WORLD_SIZE / RANK / MASTER_ADDR / MASTER_PORT variables a
 # PyTorchJob sets, so the same container runs under that operator unchanged where one is installed.
 #
-# Failure: a rank that dies makes the others exit non-zero within --collective-timeout, naming it. Every pod then
-# restarts (restartPolicy OnFailure, up to backoffLimit times), rejoins, and --resume continues from the last
-# checkpoint that rank 0 wrote on the shared volume. Nothing is published until the training ends: rank 0 then
-# publishes one version into the model store (--publish, an atomic rename), which the serving Deployment's rescan
-# picks up (hot reload, --rescan-seconds).
+# Failure: a rank that dies makes the others exit non-zero within --collective-timeout, naming it, and the Job fails
+# (backoffLimit 0, restartPolicy Never: pods restarted one by one could rejoin a dying group's store, so the group
+# restarts as a whole instead). Start it again with
+#   kubectl -n meshae delete job meshae-train && kubectl apply -f deploy/kubernetes/training/
+# and --resume continues from the last checkpoint rank 0 wrote on the shared volume (the other ranks receive it from
+# rank 0). Nothing is published until the training ends: rank 0 then publishes one version into the model store
+# (--publish, the store's atomic rename), which the serving Deployment's rescan picks up (hot reload,
+# --rescan-seconds).
 #
 # Set WORLD_SIZE, completions and parallelism to the same N. Run: kubectl apply -f deploy/kubernetes/training/
 apiVersion: v1
@@ -40,14 +43,14 @@ spec:
   completionMode: Indexed
   completions: 2           # = WORLD_SIZE
   parallelism: 2           # = WORLD_SIZE: every rank runs at once
-  backoffLimit: 6          # restarts of the whole group after a rank's failure, each resuming from its checkpoint
+  backoffLimit: 0          # one failed rank fails the Job; re-create it to resume (see above)
   template:
     metadata:
       labels:
         app.kubernetes.io/name: meshae-train
     spec:
       subdomain: meshae-train   # pod DNS: meshae-train-<index>.meshae-train.meshae.svc
-      restartPolicy: OnFailure
+      restartPolicy: Never
       securityContext:
         runAsNonRoot: true
         runAsUser: 10001
@@ -67,7 +70,7 @@ spec:
             - --model=autoencoder
             - --epochs=150
             - --out=/tmp/model              # the local copy; the served one is published below
-            - --checkpoint-dir=/var/lib/meshae/training/faust-ui/checkpoints   # shared: rank 0 writes, all read
+            - --checkpoint-dir=/var/lib/meshae/training/faust-ui/checkpoints   # rank 0 writes and reads it
             - --operator-cache=/var/lib/meshae/training/faust-ui/operators     # shared: each shape computed once
             - --publish=/var/lib/meshae/models
             - --name=faust-ui

@@ -17,6 +17,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "absl/strings/match.h"
 #include "core/common/timer.h"
 #include "tests/testing/free_port.h"
 
@@ -83,7 +84,7 @@ TEST(DataParallelTest, SumGradientsFillsMissingGradientsAndCarriesScalars) {
     torch::Tensor p = torch::zeros({3}, torch::requires_grad());
     if (g.rank() == 0) (p.sum() * 2).backward();  // rank 1 had no example this step: no gradient at all
     std::vector<double> scalars{g.rank() == 0 ? 1.5 : 0.0};
-    if (absl::Status s = SumGradients(&g, {p}, scalars, "gradients"); !s.ok()) return s;
+    if (absl::Status s = SumGradients(&g, {p}, scalars, absl::OkStatus(), "gradients"); !s.ok()) return s;
     loss_sums[g.rank()] = scalars[0];
     grads[g.rank()] = p.grad()[1].item<float>();
     return absl::OkStatus();
@@ -113,7 +114,7 @@ TEST(DataParallelTest, RanksThatSumGradientsKeepIdenticalWeights) {
       adam.zero_grad();
       net->forward(x).pow(2).mean().backward();
       std::vector<double> scalars;
-      if (absl::Status s = SumGradients(&g, net->parameters(), scalars, "step"); !s.ok()) return s;
+      if (absl::Status s = SumGradients(&g, net->parameters(), scalars, absl::OkStatus(), "step"); !s.ok()) return s;
       adam.step();
     }
     for (const torch::Tensor& p : net->parameters()) weights[g.rank()].push_back(p.detach().clone());
@@ -122,6 +123,37 @@ TEST(DataParallelTest, RanksThatSumGradientsKeepIdenticalWeights) {
   for (const absl::Status& s : results) ASSERT_TRUE(s.ok()) << s;
   ASSERT_EQ(weights[0].size(), weights[1].size());
   for (size_t i = 0; i < weights[0].size(); ++i) EXPECT_TRUE(torch::equal(weights[0][i], weights[1][i])) << i;
+}
+
+TEST(DataParallelTest, AFailedStepStopsEveryRankWithItsReason) {
+  const std::vector<absl::Status> results = OnRanks(2, [&](DataParallelGroup& g) -> absl::Status {
+    torch::Tensor p = torch::zeros({3}, torch::requires_grad());
+    std::vector<double> scalars{0.0};
+    const absl::Status local = g.rank() == 1 ? absl::InternalError("out of memory on this rank") : absl::OkStatus();
+    return SumGradients(&g, {p}, scalars, local, "gradients");
+  });
+  EXPECT_TRUE(absl::IsInternal(results[1])) << results[1];
+  EXPECT_TRUE(absl::IsAborted(results[0])) << results[0];
+  EXPECT_THAT(results[0].message(), HasSubstr("rank 1 failed: INTERNAL: out of memory on this rank"));
+}
+
+TEST(DataParallelTest, RootSharesBytesOrItsError) {
+  std::vector<std::string> got(3);
+  const std::vector<absl::Status> results = OnRanks(3, [&](DataParallelGroup& g) -> absl::Status {
+    absl::StatusOr<std::string> shared =
+        g.ShareFromRoot("blob", g.is_root() ? std::string(3 << 20, 'x') : std::string("ignored"), "blob");
+    if (!shared.ok()) return shared.status();
+    got[g.rank()] = *shared;
+    absl::StatusOr<std::string> error = g.ShareFromRoot(
+        "bad", g.is_root() ? absl::StatusOr<std::string>(absl::NotFoundError("no such file")) : std::string(), "file");
+    if (g.is_root()) return absl::IsNotFound(error.status()) ? absl::OkStatus() : error.status();
+    return absl::IsFailedPrecondition(error.status()) &&
+                   absl::StrContains(error.status().message(), "rank 0 could not provide the file")
+               ? absl::OkStatus()
+               : absl::InternalError(error.status().ToString());
+  });
+  for (const absl::Status& s : results) EXPECT_TRUE(s.ok()) << s;
+  for (const std::string& g : got) EXPECT_EQ(g, std::string(3 << 20, 'x'));
 }
 
 TEST(DataParallelTest, SettingsThatDifferFromRankZerosAreRefused) {
