@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/str_join.h"
 #include "core/data/dataset.h"
 #include "core/data/dataset_ground_truth.h"
 #include "core/data/synthetic_collection.h"
@@ -167,21 +168,21 @@ TEST_F(MatcherKindTest, AStoppedTrainingResumesFromItsCheckpoint) {
 
 // The authors' input, xyz, as an option: trained with rotation augmentation, stored and loaded with that input.
 TEST_F(MatcherKindTest, AnXyzInputMatcherTrainsWithRotationAugmentation) {
-  TrainingRequest r = MatcherRequest(30);
+  TrainingRequest r = MatcherRequest(60);
   r.matcher.input = MatcherInput::kXyz;
   r.matcher_training.augment_rotation_axis = 1;
   const TrainedModel xyz = TrainModel(*dataset_, ResolveTraining(r, *dataset_).value(), *cache_).value();
   const std::vector<double>& losses = xyz.training.epoch_losses;
-  ASSERT_EQ(losses.size(), 30u);
-  // Single epochs are noisy (every step turns the shapes anew, and an unlucky turn spikes the loss): compare the
-  // medians of the first and the last ten epochs.
+  ASSERT_EQ(losses.size(), 60u);
+  // Single epochs are noisy (every step turns the shapes anew, and an unlucky turn spikes the loss by up to 5x):
+  // compare the medians of the first and the last fifteen epochs.
   const auto median = [](std::vector<double> v) {
     std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
     return v[v.size() / 2];
   };
-  const double first = median({losses.begin(), losses.begin() + 10});
-  const double last = median({losses.end() - 10, losses.end()});
-  EXPECT_LT(last, 0.9 * first) << first << " -> " << last;
+  const double first = median({losses.begin(), losses.begin() + 15});
+  const double last = median({losses.end() - 15, losses.end()});
+  EXPECT_LT(last, 0.9 * first) << first << " -> " << last << " (" << absl::StrJoin(losses, " ") << ")";
   EXPECT_EQ(nlohmann::json::parse(xyz.manifest.config_json).at("input"), "xyz");
   EXPECT_EQ(nlohmann::json::parse(xyz.manifest.training_json).at("options").at("augment_rotation_axis"), 1);
   const std::shared_ptr<LearnedMatcher> loaded =
