@@ -20,6 +20,7 @@
 #include "absl/strings/str_join.h"
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
+#include "core/nn/training_checkpoint.h"
 
 namespace meshae::distributed {
 namespace {
@@ -394,6 +395,9 @@ absl::Status AllRanksOk(DataParallelGroup* group, const absl::Status& local, con
   return absl::AbortedError(absl::StrCat("data-parallel training, ", what, ": ", group->RecordedFailures()));
 }
 
+namespace {
+
+// Rank 0's checkpoint file on every rank: the directory each rank loads from (rank 0: `dir` itself).
 absl::StatusOr<std::string> ShareCheckpoint(DataParallelGroup* group, const std::string& dir, const std::string& file) {
   if (group == nullptr) return dir;
   absl::StatusOr<std::string> bytes = std::string();
@@ -426,10 +430,20 @@ absl::StatusOr<std::string> ShareCheckpoint(DataParallelGroup* group, const std:
   return private_dir.string();
 }
 
-void RemoveSharedCheckpoint(const std::string& loaded_from, const std::string& dir) {
-  if (loaded_from == dir) return;
-  std::error_code ec;
-  std::filesystem::remove_all(loaded_from, ec);
+}  // namespace
+
+absl::StatusOr<int> LoadCheckpointOnEveryRank(DataParallelGroup* group, const std::string& dir,
+                                              torch::nn::Module& network, torch::optim::Optimizer& optimizer,
+                                              nn::WeightAverage* average) {
+  if (group == nullptr) return nn::LoadTrainingCheckpoint(dir, network, optimizer, average);
+  MESHAE_ASSIGN_OR_RETURN(const std::string load_dir, ShareCheckpoint(group, dir, nn::kCheckpointFileName));
+  absl::StatusOr<int> done = nn::LoadTrainingCheckpoint(load_dir, network, optimizer, average);
+  if (load_dir != dir) {
+    std::error_code ec;
+    std::filesystem::remove_all(load_dir, ec);
+  }
+  MESHAE_RETURN_IF_ERROR(AllRanksOk(group, done.status(), "loading the checkpoint"));
+  return done;
 }
 
 absl::Status BroadcastModule(DataParallelGroup* group, torch::nn::Module& module, const std::string& what) {

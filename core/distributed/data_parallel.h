@@ -20,6 +20,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/distributed/rendezvous.h"
+#include "core/nn/weight_average.h"
 
 namespace meshae::distributed {
 
@@ -91,12 +92,13 @@ absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Ten
 // Aborted naming the ranks that failed and why. Without a group: `local`.
 absl::Status AllRanksOk(DataParallelGroup* group, const absl::Status& local, const std::string& what);
 
-// The checkpoint a resumed run starts from, the same on every rank: rank 0 reads `<dir>/<file>` (which need not
-// exist: then every rank starts afresh) and sends its bytes to the others, which write them into a private
-// temporary directory. Returns the directory to load from (`dir` itself on rank 0 and without a group); the
-// caller removes it afterwards when it differs from `dir` (RemoveSharedCheckpoint).
-absl::StatusOr<std::string> ShareCheckpoint(DataParallelGroup* group, const std::string& dir, const std::string& file);
-void RemoveSharedCheckpoint(const std::string& loaded_from, const std::string& dir);
+// A trainer's --resume, the same on every rank: rank 0 reads the checkpoint in `dir` (none there: every rank
+// starts afresh) and sends its bytes to the others, which load them from a private temporary copy, so weights,
+// Adam state and weight average agree without a shared directory. Returns the epoch it finished (0: none); an
+// error on any rank stops every rank (AllRanksOk). Without a group: nn::LoadTrainingCheckpoint.
+absl::StatusOr<int> LoadCheckpointOnEveryRank(DataParallelGroup* group, const std::string& dir,
+                                              torch::nn::Module& network, torch::optim::Optimizer& optimizer,
+                                              nn::WeightAverage* average);
 
 // Rank 0's parameters and buffers into every rank's `module` (the same initial weights everywhere); a no-op
 // without a group.

@@ -198,15 +198,12 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
     MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("autoencoder-training", fingerprint, "training examples and options"));
   }
   if (options.resume) {
-    // Every rank resumes from rank 0's checkpoint (sent to the others), so weights, Adam state and average agree.
-    MESHAE_ASSIGN_OR_RETURN(const std::string load_dir,
-                            distributed::ShareCheckpoint(group, options.checkpoint_dir, nn::kCheckpointFileName));
-    absl::StatusOr<int> done = nn::LoadTrainingCheckpoint(load_dir, *network, optimizer, average.get());
-    distributed::RemoveSharedCheckpoint(load_dir, options.checkpoint_dir);
-    MESHAE_RETURN_IF_ERROR(distributed::AllRanksOk(group, done.status(), "loading the checkpoint"));
-    report.resumed_from_epoch = *done;
-    start_epoch = *done + 1;
-    if (*done > 0) spdlog::info("training: resumed after epoch {} from {}", *done, options.checkpoint_dir);
+    // Every rank resumes from rank 0's checkpoint, so weights, Adam state and average agree.
+    MESHAE_ASSIGN_OR_RETURN(const int done, distributed::LoadCheckpointOnEveryRank(group, options.checkpoint_dir, *network,
+                                                                                  optimizer, average.get()));
+    report.resumed_from_epoch = done;
+    start_epoch = done + 1;
+    if (done > 0) spdlog::info("training: resumed after epoch {} from {}", done, options.checkpoint_dir);
   }
   if (group != nullptr) {
     MESHAE_RETURN_IF_ERROR(distributed::BroadcastModule(group, *network, "broadcasting the initial weights"));

@@ -144,14 +144,12 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
     MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("matcher-training", fingerprint, "matcher training shapes and options"));
   }
   if (options.resume) {
-    MESHAE_ASSIGN_OR_RETURN(const std::string load_dir,
-                            distributed::ShareCheckpoint(group, options.checkpoint_dir, nn::kCheckpointFileName));
-    absl::StatusOr<int> done = nn::LoadTrainingCheckpoint(load_dir, *network, optimizer, nullptr);
-    distributed::RemoveSharedCheckpoint(load_dir, options.checkpoint_dir);
-    MESHAE_RETURN_IF_ERROR(distributed::AllRanksOk(group, done.status(), "loading the matcher checkpoint"));
-    report.resumed_from_epoch = *done;
-    start_epoch = *done + 1;
-    if (*done > 0) spdlog::info("matcher training: resumed after epoch {} from {}", *done, options.checkpoint_dir);
+    // Every rank resumes from rank 0's checkpoint, so weights, Adam state and average agree.
+    MESHAE_ASSIGN_OR_RETURN(const int done, distributed::LoadCheckpointOnEveryRank(group, options.checkpoint_dir, *network,
+                                                                                  optimizer, nullptr));
+    report.resumed_from_epoch = done;
+    start_epoch = done + 1;
+    if (done > 0) spdlog::info("matcher training: resumed after epoch {} from {}", done, options.checkpoint_dir);
   }
   if (group != nullptr) {
     MESHAE_RETURN_IF_ERROR(distributed::BroadcastModule(group, *network, "broadcasting the matcher's initial weights"));

@@ -4,7 +4,6 @@
 // rank_process.cc).
 #include "core/distributed/data_parallel.h"
 
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -20,6 +19,7 @@
 #include "absl/strings/match.h"
 #include "core/common/timer.h"
 #include "tests/testing/free_port.h"
+#include "tests/testing/run_command.h"
 
 namespace meshae::distributed {
 namespace {
@@ -184,22 +184,8 @@ TEST(DataParallelTest, OneRankIsNotAGroup) {
   EXPECT_TRUE(absl::IsInvalidArgument(DataParallelGroup::Join(Loopback(0, 1, FreePort())).status()));
 }
 
-// Runs `command` in a shell; its combined output and exit status.
-struct Finished {
-  std::string output;
-  int exit_code = -1;
-};
-Finished RunShell(const std::string& command) {
-  Finished f;
-  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
-  if (pipe == nullptr) return f;
-  char buffer[4096];
-  size_t n;
-  while ((n = fread(buffer, 1, sizeof(buffer), pipe)) > 0) f.output.append(buffer, n);
-  const int status = pclose(pipe);
-  f.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return f;
-}
+using Finished = testing::CommandResult;
+Finished RunShell(const std::string& command) { return testing::RunCommand(command + " 2>&1"); }
 
 TEST(DataParallelTest, KilledRankFailsTheOtherWithinTheTimeoutNamingIt) {
   const int port = FreePort();
