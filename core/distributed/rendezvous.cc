@@ -71,25 +71,24 @@ absl::StatusOr<RendezvousOptions> ResolveRendezvous(const RendezvousFlags& flags
     if (value && value->empty()) return std::nullopt;  // VAR= counts as unset, as the launchers treat it
     return value;
   };
-  if (flags.world_size) {
-    out.world_size = *flags.world_size;
-  } else if (std::optional<std::string> v = from_environment("WORLD_SIZE")) {
-    absl::StatusOr<int> n = ParseInt(*v, "WORLD_SIZE");
-    if (!n.ok()) return n.status();
-    out.world_size = *n;
-  }
+  // A flag's value, else the variable's, else `fallback`.
+  const auto flag_or_environment = [&](const std::optional<int>& flag, const char* name,
+                                       int fallback) -> absl::StatusOr<int> {
+    if (flag) return *flag;
+    if (std::optional<std::string> v = from_environment(name)) return ParseInt(*v, name);
+    return fallback;
+  };
+  absl::StatusOr<int> world_size = flag_or_environment(flags.world_size, "WORLD_SIZE", out.world_size);
+  if (!world_size.ok()) return world_size.status();
+  out.world_size = *world_size;
   const std::string world_source = flags.world_size ? "--world-size" : "WORLD_SIZE";
   if (out.world_size < 1 || out.world_size > kMaxWorldSize) {
     return absl::InvalidArgumentError(
         absl::StrCat(world_source, ": need 1 <= world size <= ", kMaxWorldSize, ", got ", out.world_size));
   }
-  if (flags.rank) {
-    out.rank = *flags.rank;
-  } else if (std::optional<std::string> v = from_environment("RANK")) {
-    absl::StatusOr<int> n = ParseInt(*v, "RANK");
-    if (!n.ok()) return n.status();
-    out.rank = *n;
-  }
+  absl::StatusOr<int> rank = flag_or_environment(flags.rank, "RANK", out.rank);
+  if (!rank.ok()) return rank.status();
+  out.rank = *rank;
   if (out.rank < 0 || out.rank >= out.world_size) {
     return absl::InvalidArgumentError(absl::StrCat(flags.rank ? "--rank" : "RANK", ": need 0 <= rank < world size (",
                                                    out.world_size, "), got ", out.rank));
