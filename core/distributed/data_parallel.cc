@@ -18,6 +18,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "core/common/file_util.h"
 #include "core/common/status_macros.h"
 #include "core/common/timer.h"
 #include "core/nn/training_checkpoint.h"
@@ -332,7 +333,8 @@ std::string DataParallelGroup::RecordedFailures() {
 absl::StatusOr<std::string> DataParallelGroup::ShareFromRoot(const std::string& key,
                                                              const absl::StatusOr<std::string>& bytes,
                                                              const std::string& what) {
-  const std::string store_key = absl::StrCat("meshae/share/", key);
+  // Keyed by the collective's sequence number too, so that sharing the same key twice never reads an old value.
+  const std::string store_key = absl::StrCat("meshae/share/", ++collectives_, "/", key);
   std::vector<uint8_t> value;
   try {
     if (is_root()) {
@@ -345,6 +347,13 @@ absl::StatusOr<std::string> DataParallelGroup::ShareFromRoot(const std::string& 
     return CollectiveFailed(absl::StrCat("sharing ", what), e.what());
   }
   MESHAE_RETURN_IF_ERROR(Barrier(absl::StrCat("sharing ", what)));  // every rank has it: rank 0 may go on
+  if (is_root()) {
+    try {
+      impl_->store->deleteKey(store_key);  // a checkpoint need not stay in the store's memory for the whole run
+    } catch (const std::exception&) {
+      // Only memory is lost.
+    }
+  }
   if (value.empty()) return absl::InternalError(absl::StrCat("sharing ", what, ": empty value"));
   std::string payload(value.begin() + 1, value.end());
   if (value.front() == 'e') {
@@ -352,6 +361,36 @@ absl::StatusOr<std::string> DataParallelGroup::ShareFromRoot(const std::string& 
     return absl::FailedPreconditionError(absl::StrCat("rank 0 could not provide the ", what, ": ", payload));
   }
   return payload;
+}
+
+absl::StatusOr<std::vector<std::string>> DataParallelGroup::AllGather(const std::string& bytes,
+                                                                    const std::string& what) {
+  // Keyed by the collective's sequence number, which every rank counts alike, so no two gathers share keys.
+  const std::string prefix = absl::StrCat("meshae/gather/", ++collectives_, "/");
+  Stopwatch watch;
+  std::vector<std::string> gathered(world_size());
+  try {
+    impl_->store->set(absl::StrCat(prefix, rank()), std::vector<uint8_t>(bytes.begin(), bytes.end()));
+    for (int r = 0; r < world_size(); ++r) {
+      if (r == rank()) {
+        gathered[r] = bytes;  // its own need not come back through the store
+        continue;
+      }
+      const std::vector<uint8_t> value = impl_->store->get(absl::StrCat(prefix, r));  // waits, up to the timeout
+      gathered[r].assign(value.begin(), value.end());
+    }
+  } catch (const std::exception& e) {
+    communication_seconds_ += watch.Seconds();
+    return CollectiveFailed(absl::StrCat("gathering ", what), e.what());
+  }
+  communication_seconds_ += watch.Seconds();
+  MESHAE_RETURN_IF_ERROR(Barrier(absl::StrCat("gathering ", what)));  // every rank has read every value
+  try {
+    impl_->store->deleteKey(absl::StrCat(prefix, rank()));  // rank 0's store holds no copy for the rest of the run
+  } catch (const std::exception&) {
+    // Only memory in the store is lost; the next collective reports a store that is gone.
+  }
+  return gathered;
 }
 
 }  // namespace meshae::distributed
@@ -397,37 +436,27 @@ absl::Status AllRanksOk(DataParallelGroup* group, const absl::Status& local, con
 
 namespace {
 
-// Rank 0's checkpoint file on every rank: the directory each rank loads from (rank 0: `dir` itself).
-absl::StatusOr<std::string> ShareCheckpoint(DataParallelGroup* group, const std::string& dir, const std::string& file) {
-  if (group == nullptr) return dir;
-  absl::StatusOr<std::string> bytes = std::string();
-  if (group->is_root()) {
-    const std::filesystem::path path = std::filesystem::path(dir) / file;
-    std::error_code ec;
-    if (std::filesystem::exists(path, ec)) {
-      std::ifstream in(path, std::ios::binary);
-      std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-      if (!in.good() && !in.eof()) {
-        bytes = absl::InternalError(absl::StrCat("cannot read ", path.string()));
-      } else {
-        bytes = "c" + content;  // 'c': a checkpoint follows; an empty string: none
-      }
-    }
-  }
-  MESHAE_ASSIGN_OR_RETURN(const std::string shared, group->ShareFromRoot("checkpoint:" + dir, bytes, "checkpoint"));
-  if (group->is_root()) return dir;
+// Rank 0's checkpoint file, read on rank 0 for ShareFromRoot: 'c' then its bytes; an empty string when there is none.
+absl::StatusOr<std::string> RootCheckpointBytes(const std::string& dir, const std::string& file) {
+  const std::string path = (std::filesystem::path(dir) / file).string();
   std::error_code ec;
-  const std::filesystem::path private_dir = std::filesystem::temp_directory_path(ec) /
-                                            absl::StrCat("meshae-rank", group->rank(), "-", ::getpid(), "-checkpoint");
-  std::filesystem::remove_all(private_dir, ec);
-  std::filesystem::create_directories(private_dir, ec);
-  if (ec) return absl::InternalError(absl::StrCat("cannot create ", private_dir.string(), ": ", ec.message()));
+  if (!std::filesystem::exists(path, ec)) return std::string();
+  MESHAE_ASSIGN_OR_RETURN(std::string content, ReadFileToString(path));
+  return "c" + content;
+}
+
+// A non-root rank's private copy of the shared checkpoint: the directory it loads from.
+absl::StatusOr<std::string> WritePrivateCheckpoint(int rank, const std::string& shared, const std::string& file) {
+  std::error_code ec;
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path(ec) / absl::StrCat("meshae-rank", rank, "-", ::getpid(), "-checkpoint");
+  std::filesystem::remove_all(dir, ec);
+  std::filesystem::create_directories(dir, ec);
+  if (ec) return absl::InternalError(absl::StrCat("cannot create ", dir.string(), ": ", ec.message()));
   if (!shared.empty()) {
-    std::ofstream out(private_dir / file, std::ios::binary);
-    out.write(shared.data() + 1, static_cast<std::streamsize>(shared.size() - 1));
-    if (!out.good()) return absl::InternalError(absl::StrCat("cannot write ", (private_dir / file).string()));
+    MESHAE_RETURN_IF_ERROR(WriteFileAtomically((dir / file).string(), std::string_view(shared).substr(1)));
   }
-  return private_dir.string();
+  return dir.string();
 }
 
 }  // namespace
@@ -436,14 +465,33 @@ absl::StatusOr<int> LoadCheckpointOnEveryRank(DataParallelGroup* group, const st
                                               torch::nn::Module& network, torch::optim::Optimizer& optimizer,
                                               nn::WeightAverage* average) {
   if (group == nullptr) return nn::LoadTrainingCheckpoint(dir, network, optimizer, average);
-  MESHAE_ASSIGN_OR_RETURN(const std::string load_dir, ShareCheckpoint(group, dir, nn::kCheckpointFileName));
-  absl::StatusOr<int> done = nn::LoadTrainingCheckpoint(load_dir, network, optimizer, average);
-  if (load_dir != dir) {
+  const std::string file = nn::kCheckpointFileName;
+  const absl::StatusOr<std::string> bytes = group->is_root() ? RootCheckpointBytes(dir, file) : std::string();
+  // Every rank gets rank 0's bytes or its error (a failed share fails on every rank alike).
+  MESHAE_ASSIGN_OR_RETURN(const std::string shared, group->ShareFromRoot("checkpoint:" + dir, bytes, "checkpoint"));
+  // From here on failures are local (a rank's temporary directory, its load): every rank's verdict decides.
+  const absl::StatusOr<std::string> load_dir =
+      group->is_root() ? absl::StatusOr<std::string>(dir) : WritePrivateCheckpoint(group->rank(), shared, file);
+  absl::StatusOr<int> done =
+      load_dir.ok() ? nn::LoadTrainingCheckpoint(*load_dir, network, optimizer, average) : load_dir.status();
+  if (load_dir.ok() && *load_dir != dir) {
     std::error_code ec;
-    std::filesystem::remove_all(load_dir, ec);
+    std::filesystem::remove_all(*load_dir, ec);
   }
   MESHAE_RETURN_IF_ERROR(AllRanksOk(group, done.status(), "loading the checkpoint"));
   return done;
+}
+
+absl::Status AgreeOnTraining(DataParallelGroup* group, const std::string& key, const std::string& settings,
+                             torch::nn::Module& network, const std::vector<std::string>& items,
+                             const std::string& what) {
+  if (group == nullptr) return absl::OkStatus();
+  std::string fingerprint = absl::StrCat(settings, "; network");
+  for (const auto& p : network.named_parameters()) {
+    absl::StrAppend(&fingerprint, " ", p.key(), "[", absl::StrJoin(p.value().sizes(), "x"), "]");
+  }
+  absl::StrAppend(&fingerprint, "; items ", absl::StrJoin(items, " "));
+  return group->AgreeWithRoot(key, fingerprint, what);
 }
 
 absl::Status BroadcastModule(DataParallelGroup* group, torch::nn::Module& module, const std::string& what) {

@@ -20,6 +20,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/distributed/rendezvous.h"
+#include "core/distributed/sharded_work.h"
 #include "core/nn/weight_average.h"
 
 namespace meshae::distributed {
@@ -53,6 +54,9 @@ class DataParallelGroup {
   // an error instead, every other rank gets FailedPrecondition quoting it.
   absl::StatusOr<std::string> ShareFromRoot(const std::string& key, const absl::StatusOr<std::string>& bytes,
                                             const std::string& what);
+  // Every rank's `bytes`, in rank order, on every rank (through the store, for results too irregular for a
+  // tensor collective: a shard's point maps, say). The store keeps them only until every rank has read them.
+  absl::StatusOr<std::vector<std::string>> AllGather(const std::string& bytes, const std::string& what);
   // Records this rank's failure where the others can read it, so that their error names it and its cause.
   void RecordFailure(const absl::Status& status);
   // The failures other ranks recorded ("rank 2: <message>; ..."), empty when none.
@@ -88,9 +92,7 @@ namespace meshae::distributed {
 absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Tensor>& parameters,
                           std::vector<double>& scalars, const absl::Status& local, const std::string& what);
 
-// Every rank's status of a local stage (a checkpoint write, say): OK when all are; otherwise this rank's error, or
-// Aborted naming the ranks that failed and why. Without a group: `local`.
-absl::Status AllRanksOk(DataParallelGroup* group, const absl::Status& local, const std::string& what);
+// AllRanksOk, for a stage's verdict on every rank: core/distributed/sharded_work.h.
 
 // A trainer's --resume, the same on every rank: rank 0 reads the checkpoint in `dir` (none there: every rank
 // starts afresh) and sends its bytes to the others, which load them from a private temporary copy, so weights,
@@ -99,6 +101,14 @@ absl::Status AllRanksOk(DataParallelGroup* group, const absl::Status& local, con
 absl::StatusOr<int> LoadCheckpointOnEveryRank(DataParallelGroup* group, const std::string& dir,
                                               torch::nn::Module& network, torch::optim::Optimizer& optimizer,
                                               nn::WeightAverage* average);
+
+// A trainer's agreement check before its first step: every rank must train with rank 0's `settings` (the options
+// that shape the trajectory, as text), a network of the same parameter names and shapes, and the same `items` (the
+// examples' or shapes' names, in order). FailedPrecondition on every rank naming the ranks that differ; a no-op
+// without a group.
+absl::Status AgreeOnTraining(DataParallelGroup* group, const std::string& key, const std::string& settings,
+                             torch::nn::Module& network, const std::vector<std::string>& items,
+                             const std::string& what);
 
 // Rank 0's parameters and buffers into every rank's `module` (the same initial weights everywhere); a no-op
 // without a group.

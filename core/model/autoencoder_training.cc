@@ -177,25 +177,28 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
   report.world_size = world;
   report.items_per_step = static_cast<int64_t>(options.batch_size) * world;
   int start_epoch = 1;
+  absl::Status created;
   if (writes_checkpoints) {
     std::error_code ec;
     std::filesystem::create_directories(options.checkpoint_dir, ec);
-    if (ec) return absl::InternalError(absl::StrCat("cannot create ", options.checkpoint_dir, ": ", ec.message()));
+    if (ec) created = absl::InternalError(absl::StrCat("cannot create ", options.checkpoint_dir, ": ", ec.message()));
   }
+  // Rank 0's failure here stops every rank (not only rank 0, leaving the others waiting for it).
+  MESHAE_RETURN_IF_ERROR(distributed::AllRanksOk(group, created, "creating the checkpoint directory"));
   if (group != nullptr) {
     // Every rank must train the same examples the same way with the same network.
-    std::string fingerprint = absl::StrCat(
+    const std::string settings = absl::StrCat(
         examples.size(), " examples; batch ", options.batch_size, ", epochs ", options.epochs, ", seed ", options.seed,
         ", lr ", options.learning_rate, " x ", options.lr_gamma, " every ", options.lr_step_epochs, ", betas ",
         options.beta1, " ", options.beta2, ", distance ", options.distance_loss_weight, " ",
         nn::DistanceLossFormName(options.distance_loss_form), " ", nn::LossReductionName(options.loss_reduction), " ",
         options.distance_loss_max_vertices, ", augment ", options.augment_rotation_axis, " ", options.augment_scale,
         ", average ", options.weight_average_decay, ", precision ",
-        std::string(nn::MatmulPrecisionName(options.matmul_precision)), "; network");
-    for (const auto& p : network->named_parameters()) absl::StrAppend(&fingerprint, " ", p.key(), "[", absl::StrJoin(p.value().sizes(), "x"), "]");
-    absl::StrAppend(&fingerprint, "; examples");
-    for (const AutoencoderExample& e : examples) absl::StrAppend(&fingerprint, " ", e.name);
-    MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("autoencoder-training", fingerprint, "training examples and options"));
+        std::string(nn::MatmulPrecisionName(options.matmul_precision)));
+    std::vector<std::string> names;
+    for (const AutoencoderExample& e : examples) names.push_back(e.name);
+    MESHAE_RETURN_IF_ERROR(distributed::AgreeOnTraining(group, "autoencoder-training", settings, *network, names,
+                                                        "training examples and options"));
   }
   if (options.resume) {
     // Every rank resumes from rank 0's checkpoint, so weights, Adam state and average agree.
@@ -282,12 +285,14 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
         if (average) average->Update();
       } catch (const c10::Error& e) {
         stopped = absl::InternalError(absl::StrCat("optimiser step: ", e.what_without_backtrace()));
+        if (group != nullptr) group->RecordFailure(stopped);  // the others' next collective names it
         break;
       }
       const double loss_value = loss_sum[0] / static_cast<double>(std::max<int64_t>(1, shard.step_items));
       if (absl::Status s = loop.RecordStep(loss_value, absl::StrCat("training on ", last_example.empty() ? "a batch" : last_example));
           !s.ok()) {
         stopped = s;
+        if (group != nullptr) group->RecordFailure(stopped);  // rank 0's progress callback stopped it, say
         break;
       }
     }

@@ -12,8 +12,10 @@
 #include "core/common/timer.h"
 #include "core/common/utc_time.h"
 #include "core/data/dataset_ground_truth.h"
+#include "core/distributed/sharded_work.h"
 #include "core/fmap/map_network.h"
 #include "core/mesh/normalization.h"
+#include "core/model/sharded_operators.h"
 
 namespace meshae {
 namespace {
@@ -173,32 +175,53 @@ absl::StatusOr<BuiltBasis> BuildLatentBasis(const Dataset& dataset, const std::v
   const MeshOperatorOptions shape_ops = NetworkShapeOperatorOptions(options);
   const MeshOperatorOptions template_ops = TemplateOperatorOptions(options);
 
+  // Data-parallel: each shape's operators once in the group, into the cache's shared disk tier; the loop below
+  // then reads every shape's from there.
+  distributed::DataParallelGroup* group = options.parallel.get();
+  MESHAE_RETURN_IF_ERROR(ComputeShapeOperatorsAcrossRanks(
+      group, dataset, shapes,
+      [&](int shape) { return dataset.TemplateOf(shape) == shape ? template_ops : shape_ops; }, options.mesh_read,
+      *cache,
+      [&](int64_t step, int64_t total, const std::string& name) {
+        return Report(progress, "operators", step, total, name);
+      },
+      "the map network's operators"));
+
   // Read, normalise and compute operators.
+  const int64_t misses_before = cache->stats().misses;
   std::vector<NetworkShape> network(n);
   std::map<int, VertexMatrix> file_coordinates;  // for the metric boxes, so nothing is read twice
   Stopwatch watch;
-  for (int i = 0; i < n; ++i) {
-    const DatasetShape& shape = dataset.shapes[shapes[i]];
-    MESHAE_RETURN_IF_ERROR(Report(progress, "operators", i + 1, n, shape.name));
-    NetworkShape& entry = network[i];
-    entry.dataset_index = shapes[i];
-    entry.is_template = dataset.TemplateOf(shapes[i]) == shapes[i];
-    absl::StatusOr<TriMesh> mesh = LoadShapeMesh(dataset, shapes[i], options.mesh_read);
-    if (!mesh.ok()) return Annotate(mesh.status(), absl::StrCat("shape '", shape.name, "'"));
-    file_coordinates[shapes[i]] = mesh->V;
-    absl::StatusOr<SimilarityTransform> normalization = NormalizeArea(*mesh);
-    if (!normalization.ok()) return Annotate(normalization.status(), absl::StrCat("shape '", shape.name, "'"));
-    const double read_done = watch.Lap();
-    report.seconds.read += read_done;
-    absl::StatusOr<std::shared_ptr<const MeshOperators>> ops =
-        cache->GetOrCompute(*mesh, entry.is_template ? template_ops : shape_ops);
-    if (!ops.ok()) return Annotate(ops.status(), absl::StrCat("operators of shape '", shape.name, "'"));
-    report.seconds.operators += watch.Lap();
-    entry.mesh = *std::move(mesh);
-    entry.normalization = *normalization;
-    entry.ops = *std::move(ops);
-    report.shape_names.push_back(shape.name);
-  }
+  const absl::Status shapes_read = [&]() -> absl::Status {
+    for (int i = 0; i < n; ++i) {
+      const DatasetShape& shape = dataset.shapes[shapes[i]];
+      if (group == nullptr) MESHAE_RETURN_IF_ERROR(Report(progress, "operators", i + 1, n, shape.name));
+      NetworkShape& entry = network[i];
+      entry.dataset_index = shapes[i];
+      entry.is_template = dataset.TemplateOf(shapes[i]) == shapes[i];
+      absl::StatusOr<TriMesh> mesh = LoadShapeMesh(dataset, shapes[i], options.mesh_read);
+      if (!mesh.ok()) return Annotate(mesh.status(), absl::StrCat("shape '", shape.name, "'"));
+      file_coordinates[shapes[i]] = mesh->V;
+      absl::StatusOr<SimilarityTransform> normalization = NormalizeArea(*mesh);
+      if (!normalization.ok()) return Annotate(normalization.status(), absl::StrCat("shape '", shape.name, "'"));
+      const double read_done = watch.Lap();
+      report.seconds.read += read_done;
+      absl::StatusOr<std::shared_ptr<const MeshOperators>> ops =
+          cache->GetOrCompute(*mesh, entry.is_template ? template_ops : shape_ops);
+      if (!ops.ok()) return Annotate(ops.status(), absl::StrCat("operators of shape '", shape.name, "'"));
+      report.seconds.operators += watch.Lap();
+      entry.mesh = *std::move(mesh);
+      entry.normalization = *normalization;
+      entry.ops = *std::move(ops);
+      report.shape_names.push_back(shape.name);
+    }
+    return absl::OkStatus();
+  }();
+  // Every rank's verdict, so that one rank's failure here does not leave the others waiting for its maps.
+  MESHAE_RETURN_IF_ERROR(distributed::AllRanksOk(group, shapes_read, "reading the map network's shapes"));
+
+  distributed::WarnIfOperatorsRecomputed(group, cache->stats().misses - misses_before,
+                                         cache->options().disk_directory, "the map network");
 
   // The graph, on network indices.
   std::vector<std::string> categories(category_names.begin(), category_names.end());
@@ -216,30 +239,65 @@ absl::StatusOr<BuiltBasis> BuildLatentBasis(const Dataset& dataset, const std::v
   // Point maps: edge i -> j needs the pull-back T_ji (length #V_j, vertices of i).
   std::vector<MapNetworkShape> network_shapes(n);
   for (int i = 0; i < n; ++i) network_shapes[i] = {&network[i].ops->evecs, &network[i].ops->mass};
+  enum class EdgeMaps { kGroundTruth, kLearned, kAxiomatic };
+  const auto edge_maps = [&](const MapNetworkEdge& edge) {
+    const bool same_category = shape_categories[edge.source] == shape_categories[edge.target];
+    if (options.maps == PointMapSource::kGroundTruth && same_category) return EdgeMaps::kGroundTruth;
+    if (options.maps == PointMapSource::kLearned && same_category) return EdgeMaps::kLearned;
+    return EdgeMaps::kAxiomatic;
+  };
+  for (const MapNetworkEdge& edge : edges) {
+    switch (edge_maps(edge)) {
+      case EdgeMaps::kGroundTruth: ++report.ground_truth_edges; break;
+      case EdgeMaps::kLearned: ++report.learned_edges; break;
+      case EdgeMaps::kAxiomatic: ++report.axiomatic_edges; break;
+    }
+  }
   int64_t edge_step = 0;
-  const PointMapProvider maps = [&](const MapNetworkEdge& edge) -> absl::StatusOr<std::vector<int>> {
+  const int64_t edges_here = distributed::ItemsOfThisRank(group, report.edges);
+  const PointMapProvider compute_map = [&](const MapNetworkEdge& edge) -> absl::StatusOr<std::vector<int>> {
     const NetworkShape& source = network[edge.source];
     const NetworkShape& target = network[edge.target];
     const std::string label = absl::StrCat(report.shape_names[edge.source], " -> ", report.shape_names[edge.target]);
-    MESHAE_RETURN_IF_ERROR(Report(progress, "maps", ++edge_step, report.edges, label));
-    const bool same_category = shape_categories[edge.source] == shape_categories[edge.target];
-    if (options.maps == PointMapSource::kGroundTruth && same_category) {
-      ++report.ground_truth_edges;
-      return DenseGroundTruthMap(dataset, target.dataset_index, source.dataset_index, target.mesh, source.mesh);
+    MESHAE_RETURN_IF_ERROR(Report(progress, "maps", ++edge_step, edges_here, label));
+    switch (edge_maps(edge)) {
+      case EdgeMaps::kGroundTruth:
+        return DenseGroundTruthMap(dataset, target.dataset_index, source.dataset_index, target.mesh, source.mesh);
+      case EdgeMaps::kLearned: {
+        LearnedMatchOptions learned = options.learned_match;
+        learned.cancel = options.match.cancel;
+        learned.raw_map = false;
+        MESHAE_ASSIGN_OR_RETURN(LearnedMatch match,
+                                options.matcher->Match(source.mesh, *source.ops, target.mesh, *target.ops, learned));
+        return std::move(match.target_to_source);
+      }
+      case EdgeMaps::kAxiomatic:
+        break;
     }
-    if (options.maps == PointMapSource::kLearned && same_category) {
-      ++report.learned_edges;
-      LearnedMatchOptions learned = options.learned_match;
-      learned.cancel = options.match.cancel;
-      learned.raw_map = false;
-      MESHAE_ASSIGN_OR_RETURN(LearnedMatch match,
-                              options.matcher->Match(source.mesh, *source.ops, target.mesh, *target.ops, learned));
-      return std::move(match.target_to_source);
-    }
-    ++report.axiomatic_edges;
     MESHAE_ASSIGN_OR_RETURN(AxiomaticMatch match,
                             MatchAxiomatic(source.mesh, *source.ops, target.mesh, *target.ops, options.match));
     return std::move(match.target_to_source);
+  };
+  // Data-parallel: each edge's map on one rank, every map on every rank (a few hundred kilobytes per edge at
+  // most), so that the ranks' bases are built from the same maps.
+  std::vector<std::string> shared_maps;
+  std::map<std::pair<int, int>, size_t> edge_index;
+  if (group != nullptr) {
+    for (size_t e = 0; e < edges.size(); ++e) edge_index[{edges[e].source, edges[e].target}] = e;
+    MESHAE_ASSIGN_OR_RETURN(shared_maps,
+                            distributed::ComputeItemsAcrossRanks(
+                                group, report.edges,
+                                [&](int64_t e) -> absl::StatusOr<std::string> {
+                                  MESHAE_ASSIGN_OR_RETURN(std::vector<int> map, compute_map(edges[e]));
+                                  return distributed::PackIndices({std::move(map)});
+                                },
+                                "the map network's point maps"));
+  }
+  const PointMapProvider maps = [&](const MapNetworkEdge& edge) -> absl::StatusOr<std::vector<int>> {
+    if (group == nullptr) return compute_map(edge);
+    MESHAE_ASSIGN_OR_RETURN(std::vector<std::vector<int>> map,
+                            distributed::UnpackIndices(shared_maps[edge_index.at({edge.source, edge.target})], 1));
+    return std::move(map.front());
   };
   MESHAE_ASSIGN_OR_RETURN(const MapNetwork map_network,
                           MapNetwork::FromPointMaps(network_shapes, edges, options.k1, maps));

@@ -23,6 +23,10 @@
 
 namespace meshae {
 
+namespace distributed {
+class DataParallelGroup;  // core/distributed/data_parallel.h
+}  // namespace distributed
+
 enum class PointMapSource {
   kGroundTruth,  // the dataset's correspondence within a category; links between templates of different
                  // categories (no ground truth exists there) are matched axiomatically
@@ -55,6 +59,11 @@ struct BasisBuildOptions {
   LearnedMatchOptions learned_match;
   // Shared cache (a server's or a command's); null: a private one for this build.
   OperatorCache* cache = nullptr;
+  // A data-parallel training's group (docs/design.md section 14): every rank builds the same basis, but each
+  // shape's operators are computed by one rank (into the cache's disk tier, which the ranks must share for this
+  // to save work: a rank finding another's entry missing computes it) and each edge's point map by one rank (sent
+  // to the others through the rendezvous store). Null: everything here.
+  std::shared_ptr<distributed::DataParallelGroup> parallel;
 };
 
 // The largest k1 a build accepts: the eigensolves and the dense k1 x k1 blocks of the map network grow fast past it.

@@ -126,22 +126,25 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
   report.world_size = world;
   report.items_per_step = static_cast<int64_t>(options.groups_per_step) * world;
   int start_epoch = 1;
+  absl::Status created;
   if (!options.checkpoint_dir.empty() && rank == 0) {
     std::error_code ec;
     std::filesystem::create_directories(options.checkpoint_dir, ec);
-    if (ec) return absl::InternalError(absl::StrCat("cannot create ", options.checkpoint_dir, ": ", ec.message()));
+    if (ec) created = absl::InternalError(absl::StrCat("cannot create ", options.checkpoint_dir, ": ", ec.message()));
   }
+  // Rank 0's failure here stops every rank (not only rank 0, leaving the others waiting for it).
+  MESHAE_RETURN_IF_ERROR(distributed::AllRanksOk(group, created, "creating the checkpoint directory"));
   if (group != nullptr) {
-    std::string fingerprint = absl::StrCat(
+    const std::string settings = absl::StrCat(
         shapes.size(), " shapes; groups ", options.groups_per_step, " of ", options.shapes_per_step, ", epochs ",
         options.epochs, ", seed ", options.seed, ", lr ", options.learning_rate, " x ", options.lr_gamma, " every ",
         options.lr_step_epochs, ", clip ", options.gradient_clip, ", coupling ", options.loss.coupling_weight, " ",
         options.loss.coupling_vertices, ", augment ", options.augment_rotation_axis, ", precision ",
-        std::string(nn::MatmulPrecisionName(options.matmul_precision)), "; network");
-    for (const auto& p : network->named_parameters()) absl::StrAppend(&fingerprint, " ", p.key(), "[", absl::StrJoin(p.value().sizes(), "x"), "]");
-    absl::StrAppend(&fingerprint, "; shapes");
-    for (const MatcherTrainingShape& s : shapes) absl::StrAppend(&fingerprint, " ", s.name);
-    MESHAE_RETURN_IF_ERROR(group->AgreeWithRoot("matcher-training", fingerprint, "matcher training shapes and options"));
+        std::string(nn::MatmulPrecisionName(options.matmul_precision)));
+    std::vector<std::string> names;
+    for (const MatcherTrainingShape& s : shapes) names.push_back(s.name);
+    MESHAE_RETURN_IF_ERROR(distributed::AgreeOnTraining(group, "matcher-training", settings, *network, names,
+                                                        "matcher training shapes and options"));
   }
   if (options.resume) {
     // Every rank resumes from rank 0's checkpoint, so weights, Adam state and average agree.
@@ -231,11 +234,13 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
         nn::ClampDiffusionTimes(*network);  // on every rank, whether or not it ran a forward this step
       } catch (const c10::Error& e) {
         stopped = absl::InternalError(absl::StrCat("matcher optimiser step: ", e.what_without_backtrace()));
+        if (group != nullptr) group->RecordFailure(stopped);  // the others' next collective names it
         break;
       }
       const double loss_value = loss_sum[0] / static_cast<double>(std::max<int64_t>(1, shard.step_items));
       if (absl::Status s = loop.RecordStep(loss_value, "matcher training"); !s.ok()) {
         stopped = s;
+        if (group != nullptr) group->RecordFailure(stopped);  // rank 0's progress callback stopped it, say
         break;
       }
     }

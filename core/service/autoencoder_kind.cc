@@ -47,7 +47,9 @@ absl::StatusOr<TrainedModel> TrainAutoencoderKind(const KindTrainingInput& input
   MESHAE_ASSIGN_OR_RETURN(std::vector<AutoencoderExample> examples,
                           BuildAutoencoderExamples(input.dataset, input.split.train, *basis, stage.build, input.cache,
                                                    BasisProgress(input.progress)));
-  MESHAE_ASSIGN_OR_RETURN(out.training, TrainAutoencoder(*out.autoencoder, examples, spec.training,
+  AutoencoderTrainingOptions training_options = spec.training;
+  training_options.parallel = spec.parallel;
+  MESHAE_ASSIGN_OR_RETURN(out.training, TrainAutoencoder(*out.autoencoder, examples, training_options,
                                                          TrainingStageProgress(input.progress)));
   const Json network = Json::parse(AutoencoderConfigJson(spec.autoencoder));  // kept: items() refers into it
   for (const auto& [key, value] : network.items()) stage.config[key] = value;

@@ -22,6 +22,7 @@ absl::StatusOr<BasisStage> RunBasisStage(const KindTrainingInput& input, int tem
   BasisStage stage;
   stage.build = input.spec.build;
   stage.build.cache = &input.cache;
+  stage.build.parallel = input.spec.parallel;
   stage.build.template_k_eig = std::max(stage.build.template_k_eig, template_k_eig);
   MESHAE_ASSIGN_OR_RETURN(stage.built, BuildLatentBasis(input.dataset, input.split.train, stage.build,
                                                         BasisProgress(input.progress)));

@@ -5,9 +5,11 @@
 #include "absl/strings/str_cat.h"
 #include "core/common/file_util.h"
 #include "core/common/status_macros.h"
+#include "core/distributed/sharded_work.h"
 #include "core/mesh/normalization.h"
 #include "core/model/learned_matcher_internal.h"
 #include "core/model/matcher_training.h"
+#include "core/model/sharded_operators.h"
 
 namespace meshae {
 namespace {
@@ -39,32 +41,53 @@ absl::StatusOr<TrainedModel> TrainMatcherKind(const KindTrainingInput& input) {
   const ModelTrainingSpec& spec = input.spec;
   MESHAE_ASSIGN_OR_RETURN(std::shared_ptr<LearnedMatcher> matcher, LearnedMatcher::Create(spec.matcher));
   const MeshOperatorOptions op_options = matcher->OperatorOptions({}, std::max(1, spec.build.threads));
-  std::vector<MatcherTrainingShape> shapes;
-  shapes.reserve(input.split.train.size());
-  Json categories = Json::object();
-  for (size_t i = 0; i < input.split.train.size(); ++i) {
-    const int index = input.split.train[i];
-    const DatasetShape& info = input.dataset.shapes[index];
-    if (input.progress) {
-      ModelTrainingProgress p;
-      p.stage = "operators";
-      p.step = static_cast<int64_t>(i) + 1;
-      p.total = static_cast<int64_t>(input.split.train.size());
-      p.item = info.name;
-      MESHAE_RETURN_IF_ERROR(input.progress(p));
-    }
+  const std::vector<int>& train = input.split.train;
+  const auto report = [&](int64_t step, int64_t total, const std::string& item) -> absl::Status {
+    if (!input.progress) return absl::OkStatus();
+    ModelTrainingProgress p;
+    p.stage = "operators";
+    p.step = step;
+    p.total = total;
+    p.item = item;
+    return input.progress(p);
+  };
+  const auto load = [&](int index) -> absl::StatusOr<TriMesh> {
     MESHAE_ASSIGN_OR_RETURN(TriMesh mesh, LoadShapeMesh(input.dataset, index, spec.build.mesh_read));
-    MESHAE_RETURN_IF_ERROR(Annotate(NormalizeArea(mesh).status(), info.name));
-    absl::StatusOr<std::shared_ptr<const MeshOperators>> ops = input.cache.GetOrCompute(mesh, op_options);
-    if (!ops.ok()) return Annotate(ops.status(), info.name);
-    absl::StatusOr<MatcherShape> shape = PrepareMatcherShape(mesh, **ops, spec.matcher);
-    if (!shape.ok()) return Annotate(shape.status(), info.name);
-    shapes.push_back({info.name, info.category, *std::move(shape)});
-    categories[info.category] = categories.value(info.category, 0) + 1;
-  }
+    MESHAE_RETURN_IF_ERROR(Annotate(NormalizeArea(mesh).status(), input.dataset.shapes[index].name));
+    return mesh;
+  };
+  // Data-parallel: each shape's operators on one rank, into the cache's shared disk tier, read below.
+  distributed::DataParallelGroup* group = spec.parallel.get();
+  MESHAE_RETURN_IF_ERROR(ComputeShapeOperatorsAcrossRanks(
+      group, input.dataset, train, [&](int) { return op_options; }, spec.build.mesh_read, input.cache, report,
+      "the matcher's operators"));
+  const int64_t misses_before = input.cache.stats().misses;
+  std::vector<MatcherTrainingShape> shapes;
+  shapes.reserve(train.size());
+  Json categories = Json::object();
+  const absl::Status prepared = [&]() -> absl::Status {
+    for (size_t i = 0; i < train.size(); ++i) {
+      const DatasetShape& info = input.dataset.shapes[train[i]];
+      if (group == nullptr) MESHAE_RETURN_IF_ERROR(report(static_cast<int64_t>(i) + 1, train.size(), info.name));
+      MESHAE_ASSIGN_OR_RETURN(const TriMesh mesh, load(train[i]));
+      absl::StatusOr<std::shared_ptr<const MeshOperators>> ops = input.cache.GetOrCompute(mesh, op_options);
+      if (!ops.ok()) return Annotate(ops.status(), info.name);
+      absl::StatusOr<MatcherShape> shape = PrepareMatcherShape(mesh, **ops, spec.matcher);
+      if (!shape.ok()) return Annotate(shape.status(), info.name);
+      shapes.push_back({info.name, info.category, *std::move(shape)});
+      categories[info.category] = categories.value(info.category, 0) + 1;
+    }
+    return absl::OkStatus();
+  }();
+  // Every rank's verdict, so that one rank's failure here does not leave the others waiting in the training.
+  MESHAE_RETURN_IF_ERROR(distributed::AllRanksOk(group, prepared, "preparing the matcher's shapes"));
+  distributed::WarnIfOperatorsRecomputed(group, input.cache.stats().misses - misses_before,
+                                         input.cache.options().disk_directory, "the matcher's shapes");
   TrainedModel out;
   out.matcher = matcher;
-  MESHAE_ASSIGN_OR_RETURN(out.training, TrainMatcher(LearnedMatcherAccess::Network(*matcher), shapes, spec.matcher_training,
+  MatcherTrainingOptions training_options = spec.matcher_training;
+  training_options.parallel = spec.parallel;
+  MESHAE_ASSIGN_OR_RETURN(out.training, TrainMatcher(LearnedMatcherAccess::Network(*matcher), shapes, training_options,
                                                      TrainingStageProgress(input.progress)));
   Json config = Json::parse(matcher->ConfigJson());
   Json training = {{"dataset", spec.dataset_label},

@@ -48,6 +48,10 @@ struct ModelTrainingSpec {
   BasisBuildOptions build;         // k1, k2, maps, matching; its cache is replaced by the one passed in
   std::string dataset_label;       // what the manifest records as the dataset
   std::string split;               // the split whose train shapes the model learns from
+  // Data-parallel training (docs/design.md section 14), the one place it is set: every stage takes it from here
+  // (the operators, maps and examples split across the ranks, the trainers' gradient exchange); the stages'
+  // own `parallel` fields are overwritten with it. Null: this process alone (the server's Train).
+  std::shared_ptr<distributed::DataParallelGroup> parallel;
 };
 
 struct ModelTrainingProgress {

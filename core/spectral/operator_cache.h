@@ -44,6 +44,7 @@ class OperatorCache {
   absl::StatusOr<std::shared_ptr<const MeshOperators>> GetOrCompute(const TriMesh& mesh,
                                                                    const MeshOperatorOptions& options = {});
   OperatorCacheStats stats() const;
+  const OperatorCacheOptions& options() const { return options_; }
   void ClearMemory();
 
  private:

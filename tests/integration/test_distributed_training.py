@@ -1,7 +1,9 @@
 """Data-parallel training through meshae-lab as real processes on loopback (issue 24): two ranks of batch 1 train
 like one process of batch 2 (the same epoch losses); rank 0 alone writes the model, which records the world size;
 a rank killed mid-training makes the other exit non-zero within the collective timeout, naming it, with nothing
-written; and the group started again with --resume continues from rank 0's last checkpoint and writes the model."""
+written; ranks whose operator caches are not shared still train the same; the unsupervised pipeline (a matcher, then
+the autoencoder on its maps) trains on 2 ranks as on 1; and the group started again with --resume continues from
+rank 0's last checkpoint and writes the model."""
 
 import json
 import os
@@ -28,11 +30,12 @@ def common(data, epochs):
             "--lr-step", "100", "--torch-threads", "1", "--checkpoint-every", "1", "--json"]
 
 
-def ranks(data, out, epochs, port, extra=()):
+def ranks(data, out, epochs, port, extra=(), per_rank=lambda r: []):
     procs = []
     for r in (0, 1):
         cmd = common(data, epochs) + ["--out", out, "--batch", "1", "--world-size", "2", "--rank", str(r),
-                                      "--master", f"127.0.0.1:{port}", "--collective-timeout", "20", *extra]
+                                      "--master", f"127.0.0.1:{port}", "--collective-timeout", "20", *extra,
+                                      *per_rank(r)]
         procs.append(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
     return procs
 
@@ -65,6 +68,38 @@ def main():
     with open(os.path.join(out, "manifest.json")) as f:
         check(json.load(f)["training"]["world_size"] == 2, "rank 0 wrote the model directory")
     check("[epoch" not in results[1][1] and "[epoch" in results[0][1], "only rank 0 shows progress")
+
+    # Operator cache directories that are not shared (one per rank): each rank computes the operators the other's
+    # directory has, and the training is the same.
+    own = os.path.join(tmp, "own-caches")
+    procs = ranks(data, own, 4, free_port(),
+                  per_rank=lambda r: ["--operator-cache", os.path.join(tmp, f"rank{r}-operators")])
+    results = [p.communicate(timeout=240) for p in procs]
+    check(all(p.returncode == 0 for p in procs),
+          f"ranks with their own operator caches finish: {results[0][1][-300:]} | {results[1][1][-300:]}")
+    own_losses = json.loads(results[0][0])["training"]["epoch_losses"]
+    worst = max(abs(a - b) / b for a, b in zip(own_losses, single_losses))
+    check(worst < 1e-4, f"... and train like 1 process of batch 2 (epoch losses within {worst:.2e} relative)")
+    check(all("do not share the operator cache directory" in err for _, err in results),
+          "each rank warns that the operator cache directories are not shared")
+
+    # The unsupervised pipeline (--maps learned: a matcher trained first, the basis built on its maps): 2 ranks of
+    # batch 1 train both stages like 1 process of batch 2.
+    learned = ["--maps", "learned", "--matcher-epochs", "3"]
+    single = subprocess.run(common(data, 3) + ["--out", os.path.join(tmp, "learned-single"), "--batch", "2", *learned],
+                            capture_output=True, text=True)
+    check(single.returncode == 0, f"one process trains the unsupervised pipeline: {single.stderr[-400:]}")
+    procs = ranks(data, os.path.join(tmp, "learned-dist"), 3, free_port(), extra=learned)
+    results = [p.communicate(timeout=240) for p in procs]
+    check(all(p.returncode == 0 for p in procs),
+          f"both ranks train the unsupervised pipeline: {results[0][1][-300:]} | {results[1][1][-300:]}")
+    one, two = json.loads(single.stdout)["training"], json.loads(results[0][0])["training"]
+    for stage, a, b in (("matcher", one["matcher"]["epoch_losses"], two["matcher"]["epoch_losses"]),
+                        ("autoencoder", one["epoch_losses"], two["epoch_losses"])):
+        worst = max(abs(x - y) / abs(x) for x, y in zip(a, b))
+        check(len(a) == len(b) and worst < 1e-4,
+              f"... its {stage} stage as 1 process of batch 2 (epoch losses within {worst:.2e} relative)")
+    check(two["matcher"]["world_size"] == 2, "the matcher stage trained on both ranks")
 
     # A rank killed mid-training: the other fails within the timeout, naming it; nothing is written.
     killed_out = os.path.join(tmp, "killed")

@@ -144,6 +144,9 @@ absl::StatusOr<TrainingRequest> MakeRequest(const TrainOptions& o) {
       // Trained first, checkpointed in <checkpoints>/matcher (core/service/model_trainer.h).
       if (o.matcher_epochs > 0) r.matcher_training.epochs = o.matcher_epochs;
       if (o.matcher_lr_step > 0) r.matcher_training.lr_step_epochs = o.matcher_lr_step;
+      // --batch is the matcher stage's too, so that N ranks of batch B train the whole pipeline like one process
+      // of batch N x B.
+      r.matcher_training.groups_per_step = o.training.batch_size;
       MESHAE_ASSIGN_OR_RETURN(r.matcher_training.augment_rotation_axis,
                               ParseRotationAxis(o.matcher_augment_rotation));
     }
@@ -184,8 +187,7 @@ int RunTrain(TrainOptions o) {
         distributed::DataParallelGroup::Join(*rendezvous);
     if (!joined.ok()) return Fail(joined.status());
     group = *joined;
-    spec->training.parallel = group;
-    spec->matcher_training.parallel = group;
+    spec->parallel = group;
   }
   // Progress from rank 0 only: the ranks step together, and N copies of one bar help nobody.
   absl::StatusOr<TrainedModel> trained =
@@ -307,8 +309,8 @@ void RegisterTrainCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(0, 256));
   AddMatmulPrecisionOption(cmd, &o->training.matmul_precision);
   cmd->add_option("--batch", o->training.batch_size,
-                  "examples per step (on each rank), gradients averaged (default 1, the paper's); --model matcher: "
-                  "shape groups per step")
+                  "examples per step (on each rank), gradients averaged (default 1, the paper's); --model matcher, "
+                  "and the matcher trained first for --maps learned: shape groups per step")
       ->check(CLI::Range(1, kMaxBatchSize));
   cmd->add_option("--world-size", o->world_size,
                   "data-parallel: number of ranks (default: WORLD_SIZE, else 1)")

@@ -19,6 +19,7 @@
 #include "absl/strings/match.h"
 #include "core/common/timer.h"
 #include "tests/testing/free_port.h"
+#include "tests/testing/rank_threads.h"
 #include "tests/testing/run_command.h"
 
 namespace meshae::distributed {
@@ -29,27 +30,12 @@ using ::testing::HasSubstr;
 int FreePort() { return testing::FreeLoopbackPort(); }
 
 RendezvousOptions Loopback(int rank, int world, int port, double timeout = 20) {
-  RendezvousOptions o;
-  o.rank = rank;
-  o.world_size = world;
-  o.master_port = port;
-  o.timeout_seconds = timeout;
-  return o;
+  return testing::LoopbackRendezvous(rank, world, port, timeout);
 }
 
 // Runs `body(group)` on `world` ranks, one thread each, and returns each rank's status.
 std::vector<absl::Status> OnRanks(int world, const std::function<absl::Status(DataParallelGroup&)>& body) {
-  const int port = FreePort();
-  std::vector<absl::Status> results(world);
-  std::vector<std::thread> threads;
-  for (int r = 0; r < world; ++r) {
-    threads.emplace_back([&, r] {
-      absl::StatusOr<std::shared_ptr<DataParallelGroup>> group = DataParallelGroup::Join(Loopback(r, world, port));
-      results[r] = group.ok() ? body(**group) : group.status();
-    });
-  }
-  for (std::thread& t : threads) t.join();
-  return results;
+  return testing::RunOnRanks(world, [&](const std::shared_ptr<DataParallelGroup>& group) { return body(*group); });
 }
 
 TEST(DataParallelTest, SumsAndBroadcastsAgreeAcrossRanksOverSeveralBuckets) {

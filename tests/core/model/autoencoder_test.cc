@@ -12,7 +12,6 @@
 #include <fstream>
 #include <memory>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -20,6 +19,7 @@
 #include <gtest/gtest.h>
 
 #include "core/common/status_macros.h"
+#include "core/common/timer.h"
 #include "core/data/dataset.h"
 #include "core/data/synthetic_collection.h"
 #include "core/model/autoencoder_examples.h"
@@ -34,7 +34,7 @@
 #include "core/nn/operator_tensors.h"
 #include "core/distributed/data_parallel.h"
 #include "core/distributed/step_shard.h"
-#include "tests/testing/free_port.h"
+#include "tests/testing/rank_threads.h"
 #include "tests/testing/scratch_dir.h"
 
 namespace meshae {
@@ -579,33 +579,24 @@ TEST_F(AutoencoderTest, TwoRanksWithBatchBFollowOneProcessWithBatchTwoB) {
   ASSERT_TRUE(single_report.ok()) << single_report.status();
   ASSERT_GE(epochs * steps_per_epoch, kSteps);
 
-  const int port = testing::FreeLoopbackPort();
   std::vector<std::shared_ptr<AutoencoderModel>> ranks(2);
   std::vector<absl::StatusOr<TrainingReport>> reports(2, absl::UnknownError("not run"));
-  std::vector<std::thread> threads;
   for (int r = 0; r < 2; ++r) {
     AutoencoderConfig config = SmallConfig();
     if (r == 1) config.seed = 99;  // different initial weights: rank 0's must be broadcast
     ranks[r] = Fresh(config);
-    threads.emplace_back([&, r] {
-      distributed::RendezvousOptions rendezvous;
-      rendezvous.world_size = 2;
-      rendezvous.rank = r;
-      rendezvous.master_port = port;
-      rendezvous.timeout_seconds = 60;
-      absl::StatusOr<std::shared_ptr<distributed::DataParallelGroup>> group =
-          distributed::DataParallelGroup::Join(rendezvous);
-      if (!group.ok()) {
-        reports[r] = group.status();
-        return;
-      }
-      AutoencoderTrainingOptions per_rank = options;
-      per_rank.batch_size = kBatch;
-      per_rank.parallel = *group;
-      reports[r] = TrainAutoencoder(*ranks[r], *examples_, per_rank);
-    });
   }
-  for (std::thread& t : threads) t.join();
+  const std::vector<absl::Status> joined = testing::RunOnRanks(
+      2,
+      [&](const std::shared_ptr<distributed::DataParallelGroup>& group) {
+        AutoencoderTrainingOptions per_rank = options;
+        per_rank.batch_size = kBatch;
+        per_rank.parallel = group;
+        reports[group->rank()] = TrainAutoencoder(*ranks[group->rank()], *examples_, per_rank);
+        return reports[group->rank()].status();
+      },
+      /*timeout=*/60);
+  for (int r = 0; r < 2; ++r) ASSERT_TRUE(joined[r].ok()) << "rank " << r << ": " << joined[r];
   for (const auto& report : reports) ASSERT_TRUE(report.ok()) << report.status();
   EXPECT_EQ(reports[0]->world_size, 2);
   EXPECT_EQ(reports[0]->items_per_step, 2 * kBatch);
@@ -646,6 +637,32 @@ TEST_F(AutoencoderTest, TwoRanksWithBatchBFollowOneProcessWithBatchTwoB) {
     moved = std::max(moved, (batch_one->impl().network->parameters()[i] - expected[i]).abs().max().item<double>());
   }
   EXPECT_GT(moved, 1e-3);
+}
+
+// A failure on rank 0 alone before the first step (its checkpoint directory cannot be created) stops rank 1 too,
+// at once and naming rank 0's reason, instead of leaving it waiting for rank 0 until the timeout (60 s here).
+TEST_F(AutoencoderTest, ACheckpointDirectoryRankZeroCannotCreateStopsBothRanks) {
+  const std::string blocker = dir_->Sub("not-a-directory");
+  std::ofstream(blocker) << "a file where the checkpoint directory's parent should be\n";
+  AutoencoderTrainingOptions options = FewEpochs(1);
+  options.checkpoint_dir = blocker + "/checkpoints";
+  std::vector<absl::Status> trained(2);
+  Stopwatch watch;
+  const std::vector<absl::Status> results = testing::RunOnRanks(
+      2,
+      [&](const std::shared_ptr<distributed::DataParallelGroup>& group) {
+        AutoencoderTrainingOptions per_rank = options;
+        per_rank.parallel = group;
+        trained[group->rank()] = TrainAutoencoder(*Fresh(), *examples_, per_rank).status();
+        return trained[group->rank()];
+      },
+      /*timeout=*/60);
+  EXPECT_LT(watch.Seconds(), 30) << "rank 1 waited for the timeout";
+  EXPECT_TRUE(absl::IsInternal(trained[0])) << trained[0];
+  EXPECT_THAT(trained[0].message(), HasSubstr("cannot create"));
+  EXPECT_TRUE(absl::IsAborted(trained[1])) << trained[1];
+  EXPECT_THAT(trained[1].message(), HasSubstr("rank 0 failed"));
+  EXPECT_THAT(trained[1].message(), HasSubstr("cannot create"));
 }
 
 TEST_F(AutoencoderTest, BatchSizeIsChecked) {

@@ -26,6 +26,7 @@
 #include "core/service/training_request.h"
 #include "core/spectral/operator_cache.h"
 #include "core/store/model_store.h"
+#include "tests/testing/rank_threads.h"
 #include "tests/testing/scratch_dir.h"
 
 namespace meshae {
@@ -164,6 +165,67 @@ TEST_F(MatcherKindTest, AStoppedTrainingResumesFromItsCheckpoint) {
   const std::vector<torch::Tensor> a = LearnedMatcherAccess::Network(*resumed.matcher)->parameters();
   const std::vector<torch::Tensor> b = LearnedMatcherAccess::Network(*straight.matcher)->parameters();
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::allclose(a[i], b[i], 1e-4, 1e-5)) << i;
+}
+
+// Data-parallel training of the matcher kind through the pipeline (docs/design.md section 14): two ranks of one
+// group per step, their operators split between them over one cache directory, follow one process of two groups
+// per step; the ranks end bit-identical, and the group computes each shape's operators once.
+TEST_F(MatcherKindTest, TwoRanksOfOneGroupPerStepFollowOneProcessOfTwo) {
+  constexpr int kEpochs = 3;
+  TrainingRequest request = MatcherRequest(kEpochs);
+  request.matcher_training.groups_per_step = 2;
+  const TrainedModel single =
+      TrainModel(*dataset_, ResolveTraining(request, *dataset_).value(), *cache_).value();
+  request.matcher_training.groups_per_step = 1;
+  const ModelTrainingSpec spec = ResolveTraining(request, *dataset_).value();
+
+  std::vector<absl::StatusOr<TrainedModel>> ranks(2, absl::UnknownError("not run"));
+  std::vector<OperatorCacheStats> stats(2);
+  const std::string cache_dir = scratch_->Sub("data-parallel-operators");
+  const std::vector<absl::Status> results = testing::RunOnRanks(
+      2,
+      [&](const std::shared_ptr<distributed::DataParallelGroup>& group) {
+        OperatorCacheOptions cache_options;
+        cache_options.disk_directory = cache_dir;
+        OperatorCache cache(cache_options);
+        ModelTrainingSpec per_rank = spec;
+        per_rank.parallel = group;
+        ranks[group->rank()] = TrainModel(*dataset_, per_rank, cache);
+        stats[group->rank()] = cache.stats();
+        return ranks[group->rank()].status();
+      },
+      /*timeout=*/60);
+  for (int r = 0; r < 2; ++r) ASSERT_TRUE(results[r].ok()) << "rank " << r << ": " << results[r];
+  const int train_shapes = static_cast<int>(dataset_->Split(spec.split).value()->train.size());
+  EXPECT_EQ(stats[0].misses + stats[1].misses, train_shapes) << "operators computed more than once in the group";
+  EXPECT_GT(stats[1].misses, 0);
+
+  const nlohmann::json training = nlohmann::json::parse(ranks[0]->manifest.training_json);
+  EXPECT_EQ(training.at("world_size"), 2);
+  EXPECT_EQ(training.at("groups_per_step"), 2);
+  ASSERT_EQ(ranks[0]->training.epoch_losses.size(), single.training.epoch_losses.size());
+  for (size_t e = 0; e < single.training.epoch_losses.size(); ++e) {
+    EXPECT_NEAR(ranks[0]->training.epoch_losses[e], single.training.epoch_losses[e],
+                1e-4 * std::abs(single.training.epoch_losses[e]));
+  }
+  const std::vector<torch::Tensor> expected = LearnedMatcherAccess::Network(*single.matcher)->parameters();
+  const std::vector<torch::Tensor> p0 = LearnedMatcherAccess::Network(*ranks[0]->matcher)->parameters();
+  const std::vector<torch::Tensor> p1 = LearnedMatcherAccess::Network(*ranks[1]->matcher)->parameters();
+  ASSERT_EQ(p0.size(), expected.size());
+  double between = 0, worst = 0, scale = 0;
+  for (size_t i = 0; i < expected.size(); ++i) {
+    between = std::max(between, (p0[i] - p1[i]).abs().max().item<double>());
+    worst = std::max(worst, (p0[i] - expected[i]).abs().max().item<double>());
+    scale = std::max(scale, expected[i].abs().max().item<double>());
+  }
+  EXPECT_EQ(between, 0) << "the ranks' weights differ";
+  EXPECT_LT(worst, 1e-4 * scale) << "largest difference from one process " << worst << " (scale " << scale << ")";
+  // ... and two groups per step is not one: a process of one group per step ends elsewhere.
+  const TrainedModel one_group = TrainModel(*dataset_, spec, *cache_).value();
+  double moved = 0;
+  const std::vector<torch::Tensor> q = LearnedMatcherAccess::Network(*one_group.matcher)->parameters();
+  for (size_t i = 0; i < expected.size(); ++i) moved = std::max(moved, (q[i] - expected[i]).abs().max().item<double>());
+  EXPECT_GT(moved, 1e-3 * scale);
 }
 
 // The authors' input, xyz, as an option: trained with rotation augmentation, stored and loaded with that input.
