@@ -397,31 +397,223 @@ absl::StatusOr<std::vector<std::string>> DataParallelGroup::AllGather(const std:
 
 namespace meshae::distributed {
 
-absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Tensor>& parameters,
-                          std::vector<double>& scalars, const absl::Status& local, const std::string& what) {
-  if (group == nullptr) return local;
-  if (!local.ok()) group->RecordFailure(local);
-  scalars.push_back(local.ok() ? 0.0 : 1.0);  // how many ranks failed this step
-  std::vector<torch::Tensor> tensors;
-  tensors.reserve(parameters.size() + 1);
-  for (const torch::Tensor& p : parameters) {
-    torch::Tensor& grad = const_cast<torch::Tensor&>(p).mutable_grad();
-    if (!grad.defined()) grad = torch::zeros_like(p);
-    tensors.push_back(grad);
+namespace {
+constexpr int64_t kFirstBucketBytes = int64_t{1} << 20;  // DDP's first_bucket_bytes_cap: the first sum leaves early
+}  // namespace
+
+struct GradientExchange::State {
+  struct Bucket {
+    std::vector<int> members;      // parameter indices
+    std::vector<int64_t> offsets;  // each member's start in `flat`
+    torch::Tensor flat;            // the bucket's buffer, reused every step
+    int pending = 0;               // members whose gradient has not arrived in this step's armed backward
+    c10::intrusive_ptr<c10d::Work> work;
+  };
+
+  std::vector<torch::Tensor> parameters;
+  std::vector<int> bucket_of, position_in_bucket;
+  std::vector<bool> arrived;
+  std::vector<Bucket> buckets;
+  std::vector<unsigned> hooks;
+  c10d::ProcessGroupGloo* group = nullptr;
+
+  std::mutex mutex;  // the hooks and Finish (CPU backward runs hooks on the calling thread; this is for safety)
+  bool armed = false;
+  size_t next_to_start = 0;  // buckets start in order, the same on every rank
+  std::string start_error;   // an all-reduce that could not start: Finish reports the collective failed
+  std::string hook_error;    // a gradient that came after its bucket had left: this rank's step failed
+  std::string config_error;  // parameters the exchange cannot sum (the same on every rank)
+  int64_t started_in_backward = 0;
+
+  void ResetForNextStep() {
+    for (Bucket& b : buckets) {
+      b.work.reset();
+      b.pending = static_cast<int>(b.members.size());
+    }
+    std::fill(arrived.begin(), arrived.end(), false);
+    next_to_start = 0;
+    hook_error.clear();
   }
-  torch::Tensor packed = torch::empty({static_cast<int64_t>(scalars.size())}, torch::kFloat64);
-  for (size_t i = 0; i < scalars.size(); ++i) packed[static_cast<int64_t>(i)] = scalars[i];
-  torch::Tensor packed32 = packed.to(torch::kFloat32);
-  if (!scalars.empty()) tensors.push_back(packed32);
-  if (absl::Status s = group->SumInPlace(tensors, what); !s.ok()) return s;
-  for (size_t i = 0; i < scalars.size(); ++i) scalars[i] = packed32[static_cast<int64_t>(i)].item<double>();
+
+  torch::Tensor Slice(const Bucket& b, int member) const {
+    return b.flat.narrow(0, b.offsets[member], parameters[b.members[member]].numel());
+  }
+
+  void Start(Bucket& b) {
+    if (!start_error.empty()) return;  // the group is broken: Finish says so, and starts nothing more
+    try {
+      std::vector<torch::Tensor> flat{b.flat};
+      b.work = group->allreduce(flat, c10d::AllreduceOptions{c10d::ReduceOp::SUM});
+    } catch (const std::exception& e) {
+      start_error = e.what();
+    }
+  }
+
+  void StartReadyBuckets(bool in_backward) {
+    while (next_to_start < buckets.size() && buckets[next_to_start].pending == 0) {
+      Start(buckets[next_to_start]);
+      ++next_to_start;
+      if (in_backward) ++started_in_backward;
+    }
+  }
+
+  // A parameter's gradient from the armed backward, before autograd adds it to the parameter's .grad: the bucket
+  // gets .grad + gradient, which is what .grad holds after backward, bit for bit (the sum is the same addition).
+  void OnGradient(int index, const torch::Tensor& gradient) {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!armed) return;
+    Bucket& b = buckets[bucket_of[index]];
+    if (arrived[index] || static_cast<size_t>(bucket_of[index]) < next_to_start) {
+      hook_error = absl::StrCat("the gradient of parameter ", index, " came twice in one backward pass");
+      return;
+    }
+    torch::NoGradGuard no_grad;
+    torch::Tensor slice = Slice(b, position_in_bucket[index]);
+    slice.copy_(gradient.reshape({-1}));
+    const torch::Tensor& accumulated = parameters[index].grad();
+    if (accumulated.defined()) slice.add_(accumulated.reshape({-1}));
+    arrived[index] = true;
+    --b.pending;
+    StartReadyBuckets(/*in_backward=*/true);
+  }
+};
+
+GradientExchange::GradientExchange(DataParallelGroup* group, std::vector<torch::Tensor> parameters)
+    : group_(group), state_(std::make_unique<State>()) {
+  if (group_ == nullptr) return;
+  State& st = *state_;
+  st.group = group_->impl_->group.get();
+  st.parameters = std::move(parameters);
+  const int n = static_cast<int>(st.parameters.size());
+  st.bucket_of.assign(n, 0);
+  st.position_in_bucket.assign(n, 0);
+  st.arrived.assign(n, false);
+  int64_t bytes = 0, offset = 0;
+  for (int i = n - 1; i >= 0; --i) {  // reverse order: the last layers' gradients come first
+    const torch::Tensor& p = st.parameters[i];
+    const int64_t size = p.numel() * static_cast<int64_t>(sizeof(float));
+    const int64_t cap = st.buckets.size() <= 1 ? std::min(kFirstBucketBytes, group_->bucket_bytes())
+                                               : group_->bucket_bytes();
+    if (st.buckets.empty() || (bytes + size > cap && !st.buckets.back().members.empty())) {
+      if (!st.buckets.empty()) st.buckets.back().flat = torch::empty({offset}, torch::kFloat32);
+      st.buckets.emplace_back();
+      bytes = offset = 0;
+    }
+    State::Bucket& b = st.buckets.back();
+    st.bucket_of[i] = static_cast<int>(st.buckets.size() - 1);
+    st.position_in_bucket[i] = static_cast<int>(b.members.size());
+    b.members.push_back(i);
+    b.offsets.push_back(offset);
+    bytes += size;
+    offset += p.numel();
+  }
+  if (!st.buckets.empty()) st.buckets.back().flat = torch::empty({offset}, torch::kFloat32);
+  st.ResetForNextStep();
+  for (const torch::Tensor& p : st.parameters) {
+    if (p.scalar_type() != torch::kFloat32) st.config_error = "only float32 parameters are summed";
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!st.parameters[i].requires_grad()) continue;  // never reached by backward: Finish sends its .grad or zeros
+    State* state = state_.get();
+    st.hooks.push_back(st.parameters[i].register_hook([state, i](torch::Tensor gradient) {
+      state->OnGradient(i, gradient);
+    }));
+  }
+}
+
+GradientExchange::~GradientExchange() {
+  if (group_ == nullptr) return;
+  size_t k = 0;
+  for (const torch::Tensor& p : state_->parameters) {
+    if (p.requires_grad() && k < state_->hooks.size()) p.remove_hook(state_->hooks[k++]);
+  }
+}
+
+void GradientExchange::ArmLastBackward() {
+  if (group_ == nullptr) return;
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  state_->armed = true;
+}
+
+int64_t GradientExchange::bucket_count() const { return static_cast<int64_t>(state_->buckets.size()); }
+
+int64_t GradientExchange::buckets_started_in_backward() const { return state_->started_in_backward; }
+
+absl::Status GradientExchange::Finish(std::vector<double>& scalars, const absl::Status& local,
+                                      const std::string& what) {
+  if (group_ == nullptr) return local;
+  State& st = *state_;
+  if (!st.config_error.empty()) return absl::InvalidArgumentError(absl::StrCat(what, ": ", st.config_error));
+  Stopwatch watch;
+  std::lock_guard<std::mutex> lock(st.mutex);
+  st.armed = false;
+  absl::Status mine = local;
+  if (mine.ok() && !st.hook_error.empty()) mine = absl::InternalError(st.hook_error);
+  if (!mine.ok()) group_->RecordFailure(mine);
+  ++group_->collectives_;
+  try {
+    torch::NoGradGuard no_grad;
+    // What backward did not reach: this step's accumulated gradient, or zeros.
+    for (size_t k = st.next_to_start; k < st.buckets.size(); ++k) {
+      State::Bucket& b = st.buckets[k];
+      for (size_t m = 0; m < b.members.size(); ++m) {
+        if (st.arrived[b.members[m]]) continue;
+        const torch::Tensor& grad = st.parameters[b.members[m]].grad();
+        torch::Tensor slice = st.Slice(b, static_cast<int>(m));
+        if (grad.defined()) {
+          slice.copy_(grad.reshape({-1}));
+        } else {
+          slice.zero_();
+        }
+      }
+      b.pending = 0;
+    }
+    st.StartReadyBuckets(/*in_backward=*/false);
+    scalars.push_back(mine.ok() ? 0.0 : 1.0);  // how many ranks failed this step
+    torch::Tensor packed = torch::empty({static_cast<int64_t>(scalars.size())}, torch::kFloat32);
+    for (size_t i = 0; i < scalars.size(); ++i) packed[static_cast<int64_t>(i)] = scalars[i];
+    std::vector<torch::Tensor> small{packed};
+    c10::intrusive_ptr<c10d::Work> scalar_work;
+    if (st.start_error.empty()) {
+      scalar_work = st.group->allreduce(small, c10d::AllreduceOptions{c10d::ReduceOp::SUM});
+    }
+    for (State::Bucket& b : st.buckets) {
+      if (b.work) b.work->wait();
+    }
+    if (scalar_work) scalar_work->wait();
+    if (!st.start_error.empty()) throw std::runtime_error(st.start_error);
+    for (State::Bucket& b : st.buckets) {
+      for (size_t m = 0; m < b.members.size(); ++m) {
+        torch::Tensor& grad = st.parameters[b.members[m]].mutable_grad();
+        const torch::Tensor sum = st.Slice(b, static_cast<int>(m)).view_as(st.parameters[b.members[m]]);
+        if (grad.defined()) {
+          grad.copy_(sum);
+        } else {
+          grad = sum.clone();
+        }
+      }
+    }
+    for (size_t i = 0; i < scalars.size(); ++i) scalars[i] = packed[static_cast<int64_t>(i)].item<double>();
+  } catch (const std::exception& e) {
+    group_->communication_seconds_ += watch.Seconds();
+    st.ResetForNextStep();
+    return group_->CollectiveFailed(what, e.what());
+  }
+  group_->communication_seconds_ += watch.Seconds();
+  st.ResetForNextStep();
   const double failed = scalars.back();
   scalars.pop_back();
   if (failed > 0) {
-    if (!local.ok()) return local;
-    return absl::AbortedError(absl::StrCat("data-parallel training, ", what, ": ", group->RecordedFailures()));
+    if (!mine.ok()) return mine;
+    return absl::AbortedError(absl::StrCat("data-parallel training, ", what, ": ", group_->RecordedFailures()));
   }
   return absl::OkStatus();
+}
+
+absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Tensor>& parameters,
+                          std::vector<double>& scalars, const absl::Status& local, const std::string& what) {
+  GradientExchange exchange(group, parameters);
+  return exchange.Finish(scalars, local, what);
 }
 
 absl::Status AllRanksOk(DataParallelGroup* group, const absl::Status& local, const std::string& what) {

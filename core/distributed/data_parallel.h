@@ -1,7 +1,8 @@
 // The process group of a data-parallel training (docs/design.md section 14): LibTorch's c10d with its Gloo
 // backend over TCP, started from a TCPStore that rank 0 hosts at the rendezvous address. It offers what the
-// trainers need and nothing else: the same initial weights on every rank (Broadcast), gradients summed across
-// ranks in buckets that are all in flight at once (SumInPlace), barriers, and agreement checks through the store.
+// trainers need and nothing else: the same initial weights on every rank (Broadcast), tensors summed across ranks
+// in buckets that are all in flight at once (SumInPlace; the gradients go through GradientExchange below, which
+// starts its buckets during backward), barriers, and agreement checks through the store.
 //
 // Failure is the point of this wrapper: every collective has the rendezvous timeout, and a collective that fails
 // (a peer's connection closed, a timeout) asks the store which ranks are still there, so the error names the rank
@@ -73,6 +74,8 @@ class DataParallelGroup {
   // The error of a failed collective: which ranks answer through the store, and which do not.
   absl::Status CollectiveFailed(const std::string& what, const std::string& cause);
 
+  friend class GradientExchange;  // starts its buckets' all-reduces itself, during backward
+
   RendezvousOptions options_;
   std::unique_ptr<Impl> impl_;
   int64_t bucket_bytes_ = int64_t{25} << 20;  // DDP's default bucket size
@@ -84,11 +87,48 @@ class DataParallelGroup {
 
 namespace meshae::distributed {
 
-// The gradient exchange of one training step, the same call for every trainer: with a group, every parameter's
-// gradient (zeros where backward left none, so that every rank sends the same buffers), `scalars` (a step's loss
-// sum, say) and whether this rank's step failed (`local`) are summed across ranks in one SumInPlace. When any rank
-// failed, every rank returns an error: its own, or Aborted naming the failed ranks and their causes. Without a
-// group (a single process) it returns `local`.
+// The gradient exchange of a training's steps, the same for every trainer, with the all-reduce overlapping the
+// step's last backward pass, as PyTorch's DDP does. Not c10d's Reducer (DDP's engine): it averages over the world
+// size and needs every rank to run a backward every step, where here a rank may have no example in a short last
+// step or may have failed, and the sum carries the step's loss and failure flag. The parameters are cut
+// into buckets in reverse order, the order backward mostly produces their gradients; the first bucket is at most
+// 1 MiB so that it leaves early, the others at most the group's bucket_bytes(). A hook on every parameter copies
+// its gradient into its bucket's buffer during the armed backward, and a bucket whose parameters all have theirs
+// starts its all-reduce at once, in bucket order (the same on every rank whatever order the gradients come in),
+// while backward goes on. Finish starts what is left (parameters backward did not reach, every bucket of a rank
+// that had no example or failed), waits, and writes the sums into the gradients.
+//
+// One exchange per training, built after the weights are final (resume, broadcast) and used by one thread. Without
+// a group it does nothing and Finish returns `local`.
+class GradientExchange {
+ public:
+  GradientExchange(DataParallelGroup* group, std::vector<torch::Tensor> parameters);
+  ~GradientExchange();  // removes the hooks
+  GradientExchange(const GradientExchange&) = delete;
+  GradientExchange& operator=(const GradientExchange&) = delete;
+
+  // Call right before this rank's last backward of a step: its gradients plus what the step's earlier backward
+  // passes accumulated are what the buckets send. Earlier backward passes (a batch of several examples) only
+  // accumulate, as without a group.
+  void ArmLastBackward();
+  // Every parameter's gradient summed across ranks (zeros where a rank has none, so that every rank sends the same
+  // buffers), with `scalars` (a step's loss sum, say) and whether this rank's step failed (`local`) summed in the
+  // last, small all-reduce. When any rank failed, every rank returns an error: its own, or Aborted naming the failed
+  // ranks and their causes; a failed collective names the rank that vanished.
+  absl::Status Finish(std::vector<double>& scalars, const absl::Status& local, const std::string& what);
+
+  int64_t bucket_count() const;
+  // Buckets whose all-reduce started inside a backward pass, over the exchange's life: the overlap.
+  int64_t buckets_started_in_backward() const;
+
+ private:
+  struct State;
+  DataParallelGroup* group_;
+  std::unique_ptr<State> state_;
+};
+
+// One step's exchange without overlap (a GradientExchange that is never armed), for a caller with no backward to
+// overlap; the contract of GradientExchange::Finish.
 absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Tensor>& parameters,
                           std::vector<double>& scalars, const absl::Status& local, const std::string& what);
 

@@ -218,6 +218,8 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
   const int64_t total_steps = steps_per_epoch * std::max(0, options.epochs - start_epoch + 1);
   TrainingLoop loop(options.epochs, total_steps, progress);
   const std::vector<torch::Tensor> parameters = network->parameters();
+  // After resume and broadcast: the hooks go on the final parameter tensors.
+  distributed::GradientExchange exchange(group, parameters);
   nn::ClampDiffusionTimes(*network);
   network->train();
   absl::Status stopped;
@@ -265,6 +267,7 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
           const torch::Tensor predicted = network->Decode(z, impl.templates[t.template_index]);
           const torch::Tensor loss = nn::ReconstructionLoss(predicted, target, loss_options, &generator);
           // The step's gradient is the mean over all of its examples, on every rank together.
+          if (position + 1 == shard.end) exchange.ArmLastBackward();  // its gradients leave during it
           (loss / static_cast<double>(shard.step_items)).backward();
           loss_sum[0] += loss.item<double>();
         }
@@ -273,7 +276,7 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
             absl::InternalError(absl::StrCat("training step on ", last_example, ": ", e.what_without_backtrace()));
       }
       // Every rank joins the sum even after a failed step, so that all of them stop with its reason.
-      if (absl::Status s = distributed::SumGradients(group, parameters, loss_sum, step_status,
+      if (absl::Status s = exchange.Finish(loss_sum, step_status,
                                                      absl::StrCat("gradient sum of epoch ", epoch, " step ", step + 1));
           !s.ok()) {
         stopped = s;
@@ -305,7 +308,11 @@ absl::StatusOr<TrainingReport> TrainAutoencoder(AutoencoderModel& model,
       stopped = distributed::AllRanksOk(group, saved, absl::StrCat("the checkpoint of epoch ", epoch));
     }
   }
-  if (group != nullptr) report.communication_seconds = group->communication_seconds() - communication_before;
+  if (group != nullptr) {
+    report.communication_seconds = group->communication_seconds() - communication_before;
+    spdlog::info("rank {}: gradient exchange in {} buckets, {} bucket sums started during backward", rank,
+                 exchange.bucket_count(), exchange.buckets_started_in_backward());
+  }
   network->eval();
   MESHAE_RETURN_IF_ERROR(stopped);
   if (average) average->CopyInto();  // the published weights are the average (the checkpoint keeps both)

@@ -167,6 +167,8 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
   const int64_t total_steps = steps_per_epoch * std::max(0, options.epochs - start_epoch + 1);
   TrainingLoop loop(options.epochs, total_steps, progress);
   const std::vector<torch::Tensor> parameters = network->parameters();
+  // After resume and broadcast: the hooks go on the final parameter tensors.
+  distributed::GradientExchange exchange(group, parameters);
   const bool rotate = network->config().input == MatcherInput::kXyz && options.augment_rotation_axis >= 0;
   nn::ClampDiffusionTimes(*network);
   network->train();
@@ -210,6 +212,7 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
             members.push_back(&turned.back());
           }
           const torch::Tensor loss = MatcherLoss(network, members, options.loss, &generator);
+          if (position + 1 == shard.end) exchange.ArmLastBackward();  // its gradients leave during it
           (loss / static_cast<double>(shard.step_items)).backward();
           loss_sum[0] += loss.item<double>();
         }
@@ -220,7 +223,7 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
         step_status =
             absl::InternalError(absl::StrCat("matcher training step on ", on, ": ", e.what_without_backtrace()));
       }
-      if (absl::Status s = distributed::SumGradients(group, parameters, loss_sum, step_status,
+      if (absl::Status s = exchange.Finish(loss_sum, step_status,
                                                      absl::StrCat("matcher gradient sum of epoch ", epoch, " step ",
                                                                   step + 1));
           !s.ok()) {
@@ -253,7 +256,11 @@ absl::StatusOr<TrainingReport> TrainMatcher(MatcherNetwork& network, const std::
       stopped = distributed::AllRanksOk(group, saved, absl::StrCat("the matcher checkpoint of epoch ", epoch));
     }
   }
-  if (group != nullptr) report.communication_seconds = group->communication_seconds() - communication_before;
+  if (group != nullptr) {
+    report.communication_seconds = group->communication_seconds() - communication_before;
+    spdlog::info("rank {}: gradient exchange in {} buckets, {} bucket sums started during backward", rank,
+                 exchange.bucket_count(), exchange.buckets_started_in_backward());
+  }
   network->eval();
   MESHAE_RETURN_IF_ERROR(stopped);
   loop.Finish(report);

@@ -111,6 +111,88 @@ TEST(DataParallelTest, RanksThatSumGradientsKeepIdenticalWeights) {
   for (size_t i = 0; i < weights[0].size(); ++i) EXPECT_TRUE(torch::equal(weights[0][i], weights[1][i])) << i;
 }
 
+// Two examples per rank per step, the second's backward armed: the buckets leave during that backward, and the
+// sums are bit for bit what the exchange sends when it starts everything after backward (SumGradients). A
+// parameter the armed backward does not reach (`unused`, used only by the first example) sends what the step
+// accumulated for it.
+TEST(DataParallelTest, GradientBucketsLeaveDuringTheLastBackwardAndSumAsWithoutOverlap) {
+  struct RankResult {
+    std::vector<torch::Tensor> overlapped, after_backward;
+    int64_t buckets = 0, started_in_backward = 0;
+    std::vector<double> losses;
+  };
+  std::vector<RankResult> out(2);
+  const std::vector<absl::Status> results = OnRanks(2, [&](DataParallelGroup& g) -> absl::Status {
+    g.set_bucket_bytes(256);  // 64 floats a bucket: the network's 7 tensors travel in several buckets
+    torch::manual_seed(0);
+    torch::nn::Sequential net(torch::nn::Linear(4, 8), torch::nn::Tanh(), torch::nn::Linear(8, 8), torch::nn::Tanh(),
+                              torch::nn::Linear(8, 1));
+    torch::Tensor unused = torch::ones({3}, torch::requires_grad());
+    std::vector<torch::Tensor> parameters{unused};  // first: buckets run in reverse, so it is in the last bucket
+    for (const torch::Tensor& p : net->parameters()) parameters.push_back(p);
+    if (absl::Status s = BroadcastModule(&g, *net, "weights"); !s.ok()) return s;
+    const auto backward_passes = [&](GradientExchange* exchange) {
+      for (torch::Tensor& p : parameters) p.mutable_grad() = torch::Tensor();
+      const torch::Tensor x = torch::linspace(-1, 1, 32).reshape({8, 4}) * (g.rank() + 1);
+      (net->forward(x).pow(2).mean() + unused.sum() * (g.rank() + 2)).backward();
+      if (exchange != nullptr) exchange->ArmLastBackward();
+      net->forward(x * 0.5).pow(2).mean().backward();
+    };
+    GradientExchange exchange(&g, parameters);
+    RankResult& r = out[g.rank()];
+    for (int step = 0; step < 2; ++step) {  // a second step: the exchange is ready again after Finish
+      backward_passes(&exchange);
+      std::vector<double> scalars{1.0 + g.rank()};
+      if (absl::Status s = exchange.Finish(scalars, absl::OkStatus(), "overlapped"); !s.ok()) return s;
+      r.losses.push_back(scalars[0]);
+    }
+    for (const torch::Tensor& p : parameters) r.overlapped.push_back(p.grad().clone());
+    r.buckets = exchange.bucket_count();
+    r.started_in_backward = exchange.buckets_started_in_backward();
+    backward_passes(nullptr);
+    std::vector<double> none;
+    if (absl::Status s = SumGradients(&g, parameters, none, absl::OkStatus(), "after backward"); !s.ok()) return s;
+    for (const torch::Tensor& p : parameters) r.after_backward.push_back(p.grad().clone());
+    return absl::OkStatus();
+  });
+  for (const absl::Status& s : results) ASSERT_TRUE(s.ok()) << s;
+  for (const RankResult& r : out) {
+    EXPECT_GE(r.buckets, 3);
+    // Every bucket but the last, which holds `unused`, left during backward (buckets start in order: one that
+    // waits for a parameter backward never reaches holds back the ones after it until Finish).
+    EXPECT_EQ(r.started_in_backward, 2 * (r.buckets - 1));
+    EXPECT_THAT(r.losses, ::testing::ElementsAre(3.0, 3.0));
+    ASSERT_EQ(r.overlapped.size(), r.after_backward.size());
+    for (size_t i = 0; i < r.overlapped.size(); ++i) {
+      EXPECT_TRUE(torch::equal(r.overlapped[i], r.after_backward[i])) << i;
+      EXPECT_TRUE(torch::equal(r.overlapped[i], out[0].overlapped[i])) << i;
+    }
+    EXPECT_TRUE(torch::allclose(r.overlapped.front(), torch::full({3}, 5.0f)));  // 2 + 3 from the first backward
+  }
+}
+
+// A rank with no example in a step (a short last step) arms nothing and runs no backward: the exchange still sends
+// its zeros, and both ranks get the other's gradient.
+TEST(DataParallelTest, ARankWithoutABackwardStillTakesPartInTheExchange) {
+  std::vector<float> grads(2);
+  const std::vector<absl::Status> results = OnRanks(2, [&](DataParallelGroup& g) -> absl::Status {
+    g.set_bucket_bytes(16);
+    torch::Tensor a = torch::zeros({4}, torch::requires_grad()), b = torch::zeros({4}, torch::requires_grad());
+    GradientExchange exchange(&g, {a, b});
+    if (g.rank() == 0) {
+      exchange.ArmLastBackward();
+      (a.sum() * 3 + b.sum()).backward();
+    }
+    std::vector<double> scalars{0.0};
+    if (absl::Status s = exchange.Finish(scalars, absl::OkStatus(), "short step"); !s.ok()) return s;
+    grads[g.rank()] = a.grad()[2].item<float>() + 10 * b.grad()[0].item<float>();
+    return absl::OkStatus();
+  });
+  for (const absl::Status& s : results) ASSERT_TRUE(s.ok()) << s;
+  EXPECT_FLOAT_EQ(grads[0], 13.0f);
+  EXPECT_FLOAT_EQ(grads[1], 13.0f);
+}
+
 TEST(DataParallelTest, AFailedStepStopsEveryRankWithItsReason) {
   const std::vector<absl::Status> results = OnRanks(2, [&](DataParallelGroup& g) -> absl::Status {
     torch::Tensor p = torch::zeros({3}, torch::requires_grad());
