@@ -398,7 +398,17 @@ absl::StatusOr<std::vector<std::string>> DataParallelGroup::AllGather(const std:
 namespace meshae::distributed {
 
 namespace {
+
 constexpr int64_t kFirstBucketBytes = int64_t{1} << 20;  // DDP's first_bucket_bytes_cap: the first sum leaves early
+
+// Every rank's verdict once `failed` (how many ranks failed, summed across them) is known: OK when none did, this
+// rank's own error when it failed, otherwise Aborted naming the ranks that failed and why.
+absl::Status GroupVerdict(DataParallelGroup& group, double failed, const absl::Status& mine, const std::string& what) {
+  if (failed <= 0) return absl::OkStatus();
+  if (!mine.ok()) return mine;
+  return absl::AbortedError(absl::StrCat("data-parallel training, ", what, ": ", group.RecordedFailures()));
+}
+
 }  // namespace
 
 struct GradientExchange::State {
@@ -603,11 +613,7 @@ absl::Status GradientExchange::Finish(std::vector<double>& scalars, const absl::
   st.ResetForNextStep();
   const double failed = scalars.back();
   scalars.pop_back();
-  if (failed > 0) {
-    if (!mine.ok()) return mine;
-    return absl::AbortedError(absl::StrCat("data-parallel training, ", what, ": ", group_->RecordedFailures()));
-  }
-  return absl::OkStatus();
+  return GroupVerdict(*group_, failed, mine, what);
 }
 
 absl::Status SumGradients(DataParallelGroup* group, const std::vector<torch::Tensor>& parameters,
@@ -621,9 +627,7 @@ absl::Status AllRanksOk(DataParallelGroup* group, const absl::Status& local, con
   if (!local.ok()) group->RecordFailure(local);
   torch::Tensor failed = torch::full({1}, local.ok() ? 0.0f : 1.0f);
   MESHAE_RETURN_IF_ERROR(group->SumInPlace({failed}, what));
-  if (failed[0].item<float>() == 0) return absl::OkStatus();
-  if (!local.ok()) return local;
-  return absl::AbortedError(absl::StrCat("data-parallel training, ", what, ": ", group->RecordedFailures()));
+  return GroupVerdict(*group, failed[0].item<float>(), local, what);
 }
 
 namespace {
